@@ -1,0 +1,92 @@
+"""The ``edem`` command: ``run`` one case in one engine, ``validate`` the core, ``bench`` its speed.
+
+Exit status: 0 success; 1 a check failed, a run blew up or an engine failed; 2 bad input (case file,
+option); 3 a reference engine is missing; 4 an engine refused the case (outside what it models).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import CaseError, EdemError, EngineMissing, EngineRefusal
+
+EXIT_FAIL, EXIT_INPUT, EXIT_MISSING, EXIT_REFUSED = 1, 2, 3, 4
+
+
+def _run(args) -> int:
+    from .case import load_case
+    from .engines import engine_label, parse_engine, run_engine
+    from .output import write_run
+
+    case = load_case(args.case)
+    label = engine_label(*parse_engine(args.engine))
+    out = Path(args.out) if args.out else Path("out") / case.name / label.replace(":", "-")
+    result = run_engine(args.engine, case)
+    write_run(result, out)
+    first = result.impacts[0] if result.impacts else None
+    print(f"{case.name} [{label}]: {result.steps} steps of dt = {result.dt:.4g} s in {result.wall_time_s:.2f} s, "
+          f"{len(result.impacts)} contact episodes -> {out}")
+    if first and first["post"]:
+        pre, post = first["pre"], first["post"]
+        print(f"  first impact (body {first['body']} with {first['other']}, t = {first['t_start']:.5f} s): "
+              f"pre v = ({pre['vx']:.4f}, {pre['vy']:.4f}) m/s, w = {pre['omega']:.3f} rad/s; "
+              f"post v = ({post['vx']:.4f}, {post['vy']:.4f}) m/s, w = {post['omega']:.3f} rad/s")
+    return 0
+
+
+def _validate(args) -> int:
+    from validation.command import main as validate_main
+
+    return validate_main(args)
+
+
+def _bench(args) -> int:
+    from validation.bench import main as bench_main
+
+    return bench_main(args)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="edem", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run one case in one engine; writes trajectory.csv and summary.json")
+    r.add_argument("case", help="case file (TOML)")
+    r.add_argument("--engine", default="edem",
+                   help="edem | pymunk[:N] | yade-circle | yade-clump[:n] | analytic (default: edem)")
+    r.add_argument("--out", help="output folder (default: out/CASE/ENGINE)")
+    r.set_defaults(func=_run)
+    v = sub.add_parser("validate", help="run the validation cases in every engine and write the report")
+    from validation.options import add_validate_arguments
+
+    add_validate_arguments(v)
+    v.set_defaults(func=_validate)
+    b = sub.add_parser("bench", help="throughput of the core against YADE and pymunk on a settling scene")
+    from validation.options import add_bench_arguments
+
+    add_bench_arguments(b)
+    b.set_defaults(func=_bench)
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except CaseError as exc:
+        print(f"edem: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except EngineMissing as exc:
+        print(f"edem: engine missing: {exc}", file=sys.stderr)
+        return EXIT_MISSING
+    except EngineRefusal as exc:
+        print(f"edem: engine refused the case: {exc}", file=sys.stderr)
+        return EXIT_REFUSED
+    except EdemError as exc:
+        print(f"edem: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT if str(exc).startswith("--") else EXIT_FAIL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,154 @@
+"""What every engine returns and writes: a trajectory, contact episodes ("impacts") and a summary.
+
+The core and each reference adapter fill a :class:`RunResult` with the same two recorders, so that
+``trajectory.csv`` and ``summary.json`` mean the same thing whatever engine produced them.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+TRAJECTORY_COLUMNS = ("t", "body", "x", "y", "angle", "vx", "vy", "omega")
+STATE_FIELDS = ("x", "y", "angle", "vx", "vy", "omega")
+
+
+@dataclass
+class RunResult:
+    case: str
+    engine: str
+    engine_version: str
+    dt: float
+    steps: int
+    wall_time_s: float
+    trajectory: dict[str, np.ndarray]
+    impacts: list[dict]
+    final: list[dict]
+    parameters: dict = field(default_factory=dict)
+    energy: dict[str, np.ndarray] | None = None
+
+    def summary(self) -> dict:
+        return {"case": self.case, "engine": self.engine, "engine_version": self.engine_version,
+                "dt": self.dt, "steps": self.steps, "wall_time_s": self.wall_time_s, "impacts": self.impacts,
+                "final": self.final, "parameters": self.parameters}
+
+    def body_track(self, body: int) -> dict[str, np.ndarray]:
+        """One body's samples, column by column."""
+        mask = self.trajectory["body"] == body
+        return {k: v[mask] for k, v in self.trajectory.items()}
+
+
+class TrajectoryRecorder:
+    """Samples every body's state at t = 0, every ``interval`` seconds, and at the end."""
+
+    def __init__(self, n_bodies: int, interval: float):
+        self.n, self.interval, self.next_t = n_bodies, interval, 0.0
+        self.rows: list[np.ndarray] = []
+        self.last_t = -np.inf
+
+    def due(self, t: float) -> bool:
+        return t >= self.next_t - 1e-12 * max(self.interval, 1.0)
+
+    def record(self, t: float, state: np.ndarray) -> None:
+        """``state`` is (n, 6): x, y, angle, vx, vy, omega per body."""
+        block = np.empty((self.n, 8))
+        block[:, 0] = t
+        block[:, 1] = np.arange(self.n)
+        block[:, 2:] = state
+        self.rows.append(block)
+        self.last_t = t
+        while self.next_t <= t + 1e-12 * max(self.interval, 1.0):
+            self.next_t += self.interval
+
+    def maybe_record(self, t: float, state_fn) -> None:
+        if self.due(t):
+            self.record(t, state_fn())
+
+    def finish(self, t: float, state: np.ndarray) -> dict[str, np.ndarray]:
+        if t > self.last_t:
+            self.record(t, state)
+        data = np.concatenate(self.rows) if self.rows else np.empty((0, 8))
+        out = {name: data[:, k].copy() for k, name in enumerate(TRAJECTORY_COLUMNS)}
+        out["body"] = out["body"].astype(int)
+        return out
+
+
+def _velocity(row) -> dict:
+    return {"vx": float(row[0]), "vy": float(row[1]), "omega": float(row[2])}
+
+
+class ImpactRecorder:
+    """Contact episodes per (body, other): ``pre`` is the body's state on the step before the contact
+    starts, ``post`` on the first step after it ends. ``other`` is ``"wall:K"`` or ``"body:K"``; a
+    two-body contact is listed once for each body. An episode still open at the end has ``post: null``."""
+
+    def __init__(self, velocities: np.ndarray):
+        self.prev = np.array(velocities, dtype=float)
+        self.open: dict[tuple[int, str], dict] = {}
+        self.done: list[dict] = []
+
+    def step(self, t: float, velocities: np.ndarray, contacts) -> None:
+        """``velocities`` (n, 3) after the step at time t; ``contacts`` the (body, other) pairs in contact."""
+        now = set(contacts)
+        for key in now - self.open.keys():
+            self.open[key] = {"body": key[0], "other": key[1], "t_start": t, "t_end": None,
+                              "pre": _velocity(self.prev[key[0]]), "post": None}
+        for key in [k for k in self.open if k not in now]:
+            episode = self.open.pop(key)
+            episode["t_end"] = t
+            episode["post"] = _velocity(velocities[key[0]])
+            self.done.append(episode)
+        self.prev = np.array(velocities, dtype=float)
+
+    def finish(self) -> list[dict]:
+        episodes = self.done + list(self.open.values())
+        return sorted(episodes, key=lambda e: (e["t_start"], e["body"], e["other"]))
+
+
+def final_states(state: np.ndarray) -> list[dict]:
+    return [{"body": k, **{name: float(v) for name, v in zip(STATE_FIELDS, row, strict=True)}}
+            for k, row in enumerate(state)]
+
+
+def write_run(result: RunResult, out: Path) -> Path:
+    """Write ``trajectory.csv``, ``summary.json`` (and ``energy.csv``) into ``out`` atomically: the files go
+    to a temporary folder beside it, which replaces ``out`` only once complete."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        tr = result.trajectory
+        table = np.column_stack([tr[c] for c in TRAJECTORY_COLUMNS]) if len(tr["t"]) else np.empty((0, 8))
+        fmt = ["%.17g", "%d"] + ["%.17g"] * 6
+        np.savetxt(tmp / "trajectory.csv", table, delimiter=",", header=",".join(TRAJECTORY_COLUMNS),
+                   comments="", fmt=fmt)
+        if result.energy is not None:
+            cols = list(result.energy)
+            np.savetxt(tmp / "energy.csv", np.column_stack([result.energy[c] for c in cols]), delimiter=",",
+                       header=",".join(cols), comments="", fmt="%.17g")
+        (tmp / "summary.json").write_text(json.dumps(result.summary(), indent=1) + "\n")
+        replace_dir(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def replace_dir(new: Path, target: Path) -> None:
+    """Move the finished folder ``new`` to ``target``, replacing what was there, never leaving it half-written."""
+    old = None
+    if target.exists():
+        old = target.with_name(f".{target.name}.old-{new.name.rsplit('-', 1)[-1]}")
+        target.rename(old)
+    new.rename(target)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def read_summary(out: Path) -> dict:
+    return json.loads((Path(out) / "summary.json").read_text())

@@ -1,0 +1,103 @@
+"""Rigid 2D shapes of unit thickness: circle, ellipse, rectangle.
+
+Every shape lives in its body frame: semi-axis (or half-length) ``a`` along the body's x axis and ``b``
+along its y axis; a circle has ``a == b == r``. Mass is ``density * area * 1 m`` (discs of unit thickness),
+so masses are in kg and moments of inertia in kg·m² per metre of thickness.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+CIRCLE, ELLIPSE, RECTANGLE = 0, 1, 2
+SHAPE_CODES = {"circle": CIRCLE, "ellipse": ELLIPSE, "rectangle": RECTANGLE}
+SHAPE_NAMES = {code: name for name, code in SHAPE_CODES.items()}
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A shape by its kind and its two half-sizes (metres)."""
+
+    kind: str
+    a: float
+    b: float
+
+    @property
+    def code(self) -> int:
+        return SHAPE_CODES[self.kind]
+
+    @property
+    def area(self) -> float:
+        return area(self.code, self.a, self.b)
+
+    def mass(self, density: float) -> float:
+        return density * self.area
+
+    def inertia(self, density: float) -> float:
+        return inertia(self.code, self.a, self.b, self.mass(density))
+
+    @property
+    def bounding_radius(self) -> float:
+        return bounding_radius(self.code, self.a, self.b)
+
+    def support(self, angle: float, direction) -> float:
+        """Largest projection ``max_x x·u`` of the body (centred at the origin, turned by ``angle``) on ``u``."""
+        return support(self.code, self.a, self.b, angle, direction)
+
+
+def area(code: int, a: float, b: float) -> float:
+    if code == RECTANGLE:
+        return 4.0 * a * b
+    return math.pi * a * b
+
+
+def inertia(code: int, a: float, b: float, mass: float) -> float:
+    """Polar moment of inertia about the centroid: m(a²+b²)/4 (ellipse, circle), m(a²+b²)/3 (rectangle)."""
+    if code == RECTANGLE:
+        return mass * (a * a + b * b) / 3.0
+    return mass * (a * a + b * b) / 4.0
+
+
+def bounding_radius(code: int, a: float, b: float) -> float:
+    if code == RECTANGLE:
+        return math.hypot(a, b)
+    return max(a, b)
+
+
+def body_axes(angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors of the body's x and y axes in the global frame."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([c, s]), np.array([-s, c])
+
+
+def support(code: int, a: float, b: float, angle: float, direction) -> float:
+    """Support function h(u) = max over the shape of x·u, for a shape centred at the origin."""
+    ex, ey = body_axes(angle)
+    ux, uy = float(np.dot(direction, ex)), float(np.dot(direction, ey))
+    if code == RECTANGLE:
+        return a * abs(ux) + b * abs(uy)
+    return math.sqrt((a * ux) ** 2 + (b * uy) ** 2)
+
+
+def support_point(code: int, a: float, b: float, angle: float, direction) -> np.ndarray:
+    """The point of the shape (centred at the origin) farthest along ``direction``.
+
+    For an ellipse it is ``R diag(a², b²) Rᵀu / h(u)``; for a rectangle the corner in that direction (on a tie
+    the corner with the positive sign is taken; rectangle contacts use :func:`rectangle_corners` instead).
+    """
+    ex, ey = body_axes(angle)
+    ux, uy = float(np.dot(direction, ex)), float(np.dot(direction, ey))
+    if code == RECTANGLE:
+        return math.copysign(a, ux) * ex + math.copysign(b, uy) * ey
+    h = math.sqrt((a * ux) ** 2 + (b * uy) ** 2)
+    return (a * a * ux / h) * ex + (b * b * uy / h) * ey
+
+
+def rectangle_corners(a: float, b: float, angle: float) -> np.ndarray:
+    """The four corners (4, 2) of a rectangle centred at the origin, counter-clockwise from (+a, +b)."""
+    ex, ey = body_axes(angle)
+    signs = ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0))
+    return np.array([sx * a * ex + sy * b * ey for sx, sy in signs])

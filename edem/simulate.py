@@ -1,0 +1,197 @@
+"""The core's time loop: per-pair contact forces and velocity-Verlet integration (the reference path).
+
+This is the straightforward implementation, one contact at a time in Python, kept as the reference that
+the compiled mass-model kernels are tested against. One step (kick–drift–kick velocity Verlet):
+
+1. v ← v + (F/m) dt/2, ω ← ω + (T/I) dt/2 (forces of the previous step);
+2. x ← x + v dt, θ ← θ + ω dt;
+3. contacts at the new positions, forces with the half-step velocities (the dashpot and the tangential
+   spring's increment use them, which keeps the scheme explicit);
+4. v ← v + (F/m) dt/2, ω ← ω + (T/I) dt/2.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import __version__
+from .errors import SimulationBlowUp
+from .forces import cross, dashpot, effective_normal_mass, normal_force, tangential_force
+from .geometry import pair_geometry, wall_geometry
+from .observables import kinetic_energy, potential_energy
+from .output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
+from .restitution import damping_ratio
+from .state import State
+from .timestep import contact_time, default_dt, stability_limit
+
+ENERGY_GROWTH_LIMIT = 0.05
+"""A run stops when its mechanical energy exceeds the start's by this fraction of the energy scale."""
+
+
+@dataclass
+class Contact:
+    """One active contact: body i, partner (``"wall"``, w) or (``"body"``, j), the stored tangential
+    displacement ξ (m) and the last normal overlap (m)."""
+
+    xi: np.ndarray
+    depth: float = 0.0
+
+
+class ContactForces:
+    """Computes every contact's force on the current state and keeps the tangential springs' history."""
+
+    def __init__(self, case, state: State):
+        self.case = case
+        self.k = case.contact.stiffness
+        self.kt = case.contact.tangential_stiffness
+        self.zeta = damping_ratio(case.contact.restitution)
+        self.contact_mass = case.contact.damping_mass == "contact"
+        self.walls = [(np.array(w.point), np.array(w.normal), case.wall_friction(k))
+                      for k, w in enumerate(case.walls)]
+        self.mu = case.contact.friction
+        self.radius = np.array([b.shape.bounding_radius for b in case.bodies])
+        self.contacts: dict[tuple, Contact] = {}
+
+    def _apply(self, key, geo, i, j, state, dt, mu, force, torque) -> None:
+        """Add one contact's force (on j along +n, on i along −n) to ``force``/``torque``; j < 0 is a wall."""
+        n = np.asarray(geo.normal)
+        p = np.asarray(geo.point)
+        ri = p - state.pos[i]
+        vi = state.vel[i] + state.omega[i] * np.array([-ri[1], ri[0]])
+        inv_mass = 1.0 / state.mass[i]
+        arms = cross(ri, n) ** 2 / state.inertia[i]
+        if j >= 0:
+            rj = p - state.pos[j]
+            vj = state.vel[j] + state.omega[j] * np.array([-rj[1], rj[0]])
+            inv_mass += 1.0 / state.mass[j]
+            arms += cross(rj, n) ** 2 / state.inertia[j]
+        else:
+            vj = np.zeros(2)
+        v_rel = vj - vi
+        approach = -float(np.dot(v_rel, n))
+        mass = effective_normal_mass(inv_mass, arms if self.contact_mass else 0.0)
+        fn = normal_force(self.k, dashpot(self.zeta, self.k, mass), geo.depth, approach)
+        contact = self.contacts.get(key)
+        if contact is None:
+            contact = self.contacts[key] = Contact(xi=np.zeros(2))
+        slip = v_rel - np.dot(v_rel, n) * n
+        ft, contact.xi = tangential_force(contact.xi, n, slip, dt, self.kt, mu, fn)
+        contact.depth = geo.depth
+        f = fn * n + ft
+        force[i] -= f
+        torque[i] -= cross(ri, f)
+        if j >= 0:
+            force[j] += f
+            torque[j] += cross(rj, f)
+
+    def __call__(self, state: State, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Forces (n, 2) and torques (n,) at the current positions, using the current velocities."""
+        force = state.mass[:, None] * np.asarray(self.case.gravity, dtype=float)
+        torque = np.zeros(state.n)
+        seen = set()
+        for i in range(state.n):
+            for w, (point, normal, mu) in enumerate(self.walls):
+                for geo in wall_geometry(state.code[i], state.a[i], state.b[i], state.pos[i], state.angle[i],
+                                         point, normal):
+                    key = (i, "wall", w, geo.feature)
+                    seen.add(key)
+                    self._apply(key, geo, i, -1, state, dt, mu, force, torque)
+            for j in range(i + 1, state.n):
+                if np.hypot(*(state.pos[j] - state.pos[i])) > self.radius[i] + self.radius[j]:
+                    continue
+                geo = pair_geometry(state.pos[i], state.angle[i], state.a[i], state.b[i],
+                                    state.pos[j], state.angle[j], state.a[j], state.b[j])
+                if geo is None or geo.depth <= 0.0:
+                    continue
+                key = (i, "body", j, 0)
+                seen.add(key)
+                self._apply(key, geo, i, j, state, dt, self.mu, force, torque)
+        for key in [k for k in self.contacts if k not in seen]:
+            del self.contacts[key]
+        return force, torque
+
+    def partners(self) -> set[tuple[int, str]]:
+        """The (body, "wall:K" | "body:K") pairs in contact now, a two-body contact once for each body."""
+        out = set()
+        for i, kind, j, _ in self.contacts:
+            out.add((i, f"{kind}:{j}"))
+            if kind == "body":
+                out.add((j, f"body:{i}"))
+        return out
+
+    def elastic_energy(self) -> float:
+        """Energy stored in the normal and tangential springs (J per metre)."""
+        return sum(0.5 * self.k * c.depth**2 + 0.5 * self.kt * float(c.xi @ c.xi) for c in self.contacts.values())
+
+
+def energy_scale(case, state: State) -> float:
+    """Energy against which growth is judged: kinetic energy plus m|g| times each body's size (J per metre)."""
+    g = math.hypot(*case.gravity)
+    sizes = np.array([b.shape.bounding_radius for b in case.bodies])
+    return kinetic_energy(state) + float(np.sum(state.mass * g * sizes)) + 1e-300
+
+
+def check_state(state: State, t: float, energy: float, start_energy: float, scale: float) -> None:
+    """Stop a run that produced non-finite numbers or gained energy it has no source for."""
+    if not (np.all(np.isfinite(state.pos)) and np.all(np.isfinite(state.vel)) and np.all(np.isfinite(state.omega))):
+        raise SimulationBlowUp(f"t = {t:.6g} s: non-finite positions or velocities (the run blew up; reduce dt)")
+    if energy - start_energy > ENERGY_GROWTH_LIMIT * scale:
+        raise SimulationBlowUp(
+            f"t = {t:.6g} s: mechanical energy grew by {energy - start_energy:.3g} J/m "
+            f"(> {ENERGY_GROWTH_LIMIT:.0%} of the energy scale {scale:.3g} J/m) without a source; "
+            "the time step is too large for the contact stiffness")
+
+
+def run(case, *, dt: float | None = None) -> RunResult:
+    """Run ``case`` in the core (reference path) and return its trajectory, impacts and summary."""
+    dt = dt if dt is not None else case.dt if case.dt is not None else default_dt(case)
+    steps = max(1, math.ceil(case.duration / dt - 1e-9))
+    state = State.from_case(case)
+    forces = ContactForces(case, state)
+    traj = TrajectoryRecorder(state.n, case.sample_interval)
+    impacts = ImpactRecorder(state.velocities())
+    energy_rows = []
+    start = time.perf_counter()
+
+    def energies(t):
+        kin, pot, el = kinetic_energy(state), potential_energy(state, case.gravity), forces.elastic_energy()
+        return (t, kin, pot, el, kin + pot + el)
+
+    f, tq = forces(state, dt)
+    e0 = energies(0.0)
+    scale = energy_scale(case, state)
+    traj.record(0.0, state.table())
+    energy_rows.append(e0)
+    for step in range(1, steps + 1):
+        t = step * dt
+        state.vel += (0.5 * dt) * f / state.mass[:, None]
+        state.omega += (0.5 * dt) * tq / state.inertia
+        state.pos += dt * state.vel
+        state.angle += dt * state.omega
+        f, tq = forces(state, dt)
+        state.vel += (0.5 * dt) * f / state.mass[:, None]
+        state.omega += (0.5 * dt) * tq / state.inertia
+        impacts.step(t, state.velocities(), forces.partners())
+        if traj.due(t) or step == steps:
+            row = energies(t)
+            check_state(state, t, row[4], e0[4], scale)
+            energy_rows.append(row)
+            traj.record(t, state.table())
+        elif step % 64 == 0:
+            check_state(state, t, energies(t)[4], e0[4], scale)
+    wall = time.perf_counter() - start
+    energy = np.array(energy_rows)
+    return RunResult(
+        case=case.name, engine="edem", engine_version=f"edem {__version__} (reference path)", dt=dt,
+        steps=steps, wall_time_s=wall, trajectory=traj.finish(steps * dt, state.table()),
+        impacts=impacts.finish(), final=final_states(state.table()),
+        parameters={"path": "reference", "stiffness": forces.k, "tangential_stiffness": forces.kt,
+                    "damping_ratio": forces.zeta, "damping_mass": case.contact.damping_mass,
+                    "contact_time": contact_time(case), "stability_limit": stability_limit(case),
+                    "integrator": "velocity Verlet (kick-drift-kick)"},
+        energy={name: energy[:, k] for k, name in enumerate(("t", "kinetic", "potential", "elastic", "total"))},
+    )

@@ -1,0 +1,224 @@
+"""pymunk (Chipmunk2D) as a reference engine: impulse-based rigid contact on the cases the core runs.
+
+Shapes: a circle is a ``pymunk.Circle``; a rectangle a 2a × 2b ``pymunk.Poly`` box; an ellipse a convex N-gon
+(N = ``resolution``) with its vertices on the ellipse at equal parametric angles, (a cos t_i, b sin t_i) with
+t_i = 2π(i + ½)/N in the body frame (inscribed: area (N/2)·a·b·sin(2π/N)). The half-step offset keeps vertices
+off the axes, so tips meet face to face in a head-on collision; for N divisible by 4 each axis end is an edge.
+Each wall is a static box 2L long and L deep (L = 1000 × the case's extent) whose face lies on the wall line,
+so nothing tunnels through it.
+
+Mass and moment of inertia are the true 2D body's (``case.bodies[k].mass``, ``.inertia``); with
+``own_mass=True`` they are the pymunk shape's: density × its area, and pymunk's moment_for_circle/_poly
+about the body's centre. pymunk multiplies two shapes' elasticity and friction; a pre_solve handler sets each
+contact's instead: the case's restitution and friction between bodies, its restitution and
+``case.wall_friction(k)`` on wall k. The contact stiffness, the tangential spring and the dashpot's mass have
+no counterpart: pymunk resolves contacts with impulses (docs/engines/pymunk.md).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from edem.engines import engine_label
+from edem.errors import EngineMissing, EngineRefusal, SimulationBlowUp
+from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
+from edem.shapes import CIRCLE, ELLIPSE, RECTANGLE
+from edem.timestep import default_dt
+
+ITERATIONS = 30
+"""Solver sweeps per step; pymunk's default 10 leaves frictional impacts unconverged (see docs/engines)."""
+COLLISION_SLOP = 1e-6
+"""Overlap (m) pymunk leaves uncorrected; its default 0.1 is meant for pixels."""
+WALL_SCALE = 1000.0
+"""A wall box's half-length and depth, in units of the case's extent."""
+
+
+def _pymunk():
+    try:
+        import pymunk
+    except ImportError:
+        raise EngineMissing("pymunk is not installed: pip install pymunk") from None
+    return pymunk
+
+
+def ellipse_vertices(a: float, b: float, n: int) -> list[tuple[float, float]]:
+    """An ellipse's N-gon in its body frame: (a cos t_i, b sin t_i), t_i = 2π(i + ½)/N, counter-clockwise."""
+    ts = [2.0 * math.pi * (i + 0.5) / n for i in range(n)]
+    return [(a * math.cos(t), b * math.sin(t)) for t in ts]
+
+
+def case_extent(case) -> float:
+    """Diagonal (m) of the box holding every body's bounding circle and every wall's point."""
+    lo, hi = np.array([np.inf, np.inf]), np.array([-np.inf, -np.inf])
+    for body in case.bodies:
+        r = body.shape.bounding_radius
+        lo, hi = np.minimum(lo, np.subtract(body.position, r)), np.maximum(hi, np.add(body.position, r))
+    for wall in case.walls:
+        lo, hi = np.minimum(lo, wall.point), np.maximum(hi, wall.point)
+    return float(np.hypot(*(hi - lo)))
+
+
+@dataclass
+class Model:
+    """A case built in pymunk: its space, one dynamic body per case body, and what each shape stands for."""
+
+    space: object
+    bodies: list
+    owner: dict  # shape -> ("body", k) or ("wall", k)
+    restitution: float
+    friction: float
+    wall_friction: list[float]
+    wall_half_length: float
+    touching: set = field(default_factory=set)  # (body, "wall:K" | "body:K") pairs in contact this step
+
+    def state(self) -> np.ndarray:
+        return np.array([(b.position.x, b.position.y, b.angle, b.velocity.x, b.velocity.y, b.angular_velocity)
+                         for b in self.bodies])
+
+    def velocities(self) -> np.ndarray:
+        return np.array([(b.velocity.x, b.velocity.y, b.angular_velocity) for b in self.bodies])
+
+
+def _pre_solve(arbiter, space, model: Model) -> None:
+    """Set the contact's restitution and friction, and note the contact (pymunk calls this only for touching
+    pairs, once per step)."""
+    (kind_a, ia), (kind_b, ib) = (model.owner[s] for s in arbiter.shapes)
+    arbiter.restitution = model.restitution
+    if kind_a == "wall" or kind_b == "wall":
+        k, w = (ib, ia) if kind_a == "wall" else (ia, ib)
+        arbiter.friction = model.wall_friction[w]
+        model.touching.add((k, f"wall:{w}"))
+    else:
+        arbiter.friction = model.friction
+        model.touching.update({(ia, f"body:{ib}"), (ib, f"body:{ia}")})
+
+
+def _shape(pymunk, body, spec, resolution: int):
+    s = spec.shape
+    if s.code == CIRCLE:
+        return pymunk.Circle(body, s.a)
+    if s.code == ELLIPSE:
+        return pymunk.Poly(body, ellipse_vertices(s.a, s.b, resolution))
+    return pymunk.Poly.create_box(body, (2.0 * s.a, 2.0 * s.b))
+
+
+def _own_mass(pymunk, shape, spec) -> tuple[float, float]:
+    """Density × the pymunk shape's area, and pymunk's moment of that mass about the body's centre."""
+    m = spec.density * shape.area
+    if isinstance(shape, pymunk.Circle):
+        return m, pymunk.moment_for_circle(m, 0.0, shape.radius)
+    return m, pymunk.moment_for_poly(m, shape.get_vertices())
+
+
+def build(case, resolution: int = 64, own_mass: bool = False, iterations: int = ITERATIONS) -> Model:
+    """The pymunk space for ``case``, ready to step."""
+    pymunk = _pymunk()
+    if resolution < 3 and any(b.shape.code == ELLIPSE for b in case.bodies):
+        raise EngineRefusal(f"pymunk: an ellipse polygon needs 3 or more vertices, got {resolution}")
+    space = pymunk.Space()
+    space.gravity = case.gravity
+    space.collision_slop = COLLISION_SLOP
+    space.damping = 1.0
+    space.iterations = iterations
+    space.sleep_time_threshold = math.inf
+    owner, bodies = {}, []
+    for k, spec in enumerate(case.bodies):
+        body = pymunk.Body()
+        shape = _shape(pymunk, body, spec, resolution)
+        body.mass, body.moment = _own_mass(pymunk, shape, spec) if own_mass else (spec.mass, spec.inertia)
+        body.position, body.angle = spec.position, spec.angle
+        body.velocity, body.angular_velocity = spec.velocity, spec.spin
+        space.add(body, shape)
+        owner[shape] = ("body", k)
+        bodies.append(body)
+    half = WALL_SCALE * case_extent(case)
+    for w, wall in enumerate(case.walls):
+        anchor = pymunk.Body(body_type=pymunk.Body.STATIC)
+        anchor.position = wall.point
+        anchor.angle = math.atan2(-wall.normal[0], wall.normal[1])  # the local +y axis along the normal
+        shape = pymunk.Poly(anchor, [(-half, -half), (half, -half), (half, 0.0), (-half, 0.0)])
+        space.add(anchor, shape)
+        owner[shape] = ("wall", w)
+    model = Model(space=space, bodies=bodies, owner=owner, restitution=case.contact.restitution,
+                  friction=case.contact.friction, wall_half_length=half,
+                  wall_friction=[case.wall_friction(w) for w in range(len(case.walls))])
+    space.on_collision(pre_solve=_pre_solve, data=model)
+    return model
+
+
+def _check(t: float, values: np.ndarray) -> None:
+    if not np.isfinite(values).all():
+        bad = sorted({int(k) for k in np.argwhere(~np.isfinite(values))[:, 0]})
+        raise SimulationBlowUp(f"pymunk: non-finite state of bodies {bad} at t = {t:.6g} s")
+
+
+def _parameters(case, model: Model, resolution: int, own_mass: bool, dt: float, pymunk) -> dict:
+    kinds = {CIRCLE: "pymunk.Circle", ELLIPSE: f"pymunk.Poly {resolution}-gon, vertices on the ellipse at "
+             f"t_i = 2π(i + 1/2)/{resolution}", RECTANGLE: "pymunk.Poly box 2a × 2b"}
+    impulses = "not used: pymunk resolves contacts with impulses (no penalty spring)"
+    return {
+        "resolution": resolution,
+        "shapes": [kinds[b.shape.code] for b in case.bodies],
+        "own_mass": own_mass,
+        "mass_source": ("pymunk shape: density × its area, moment_for_circle/_poly" if own_mass
+                        else "case: true 2D body's mass and moment of inertia"),
+        "masses": [b.mass for b in model.bodies],
+        "inertias": [b.moment for b in model.bodies],
+        "restitution": model.restitution,
+        "friction": model.friction,
+        "wall_friction": model.wall_friction,
+        "combining": "set per contact in pre_solve (arbiter.restitution, .friction), not pymunk's products",
+        "stiffness": impulses,
+        "tangential_stiffness_ratio": impulses,
+        "damping_mass": impulses,
+        "gravity": list(case.gravity),
+        "dt": dt,
+        "dt_source": "case" if case.dt is not None else "edem.timestep.default_dt (the core's T_c/50)",
+        "iterations": model.space.iterations,
+        "collision_slop": model.space.collision_slop,
+        "collision_bias": model.space.collision_bias,
+        "damping": model.space.damping,
+        "sleeping": "off",
+        "walls": "static box per wall, face on the wall line",
+        "wall_half_length": model.wall_half_length,
+        "pymunk_version": pymunk.version,
+        "chipmunk_version": pymunk.chipmunk_version,
+    }
+
+
+def run(case, resolution: int = 64, own_mass: bool = False, iterations: int = ITERATIONS) -> RunResult:
+    """Run ``case`` in pymunk, ellipses as ``resolution``-gons; masses from the case unless ``own_mass``."""
+    pymunk = _pymunk()
+    start = time.perf_counter()
+    model = build(case, resolution, own_mass, iterations)
+    dt = case.dt if case.dt is not None else default_dt(case)
+    steps = round(case.duration / dt)
+    state = model.state()
+    _check(0.0, state)
+    trajectory = TrajectoryRecorder(len(case.bodies), case.sample_interval)
+    trajectory.record(0.0, state)
+    impacts = ImpactRecorder(state[:, 3:])
+    t = 0.0
+    for i in range(1, steps + 1):
+        model.touching = set()
+        model.space.step(dt)
+        t = i * dt
+        velocities = model.velocities()
+        _check(t, velocities)
+        impacts.step(t, velocities, model.touching)
+        if trajectory.due(t):
+            state = model.state()
+            _check(t, state)
+            trajectory.record(t, state)
+    state = model.state()
+    _check(t, state)
+    return RunResult(case=case.name, engine=engine_label("pymunk", resolution),
+                     engine_version=f"pymunk {pymunk.version} (Chipmunk {pymunk.chipmunk_version})", dt=dt,
+                     steps=steps, wall_time_s=time.perf_counter() - start,
+                     trajectory=trajectory.finish(t, state), impacts=impacts.finish(),
+                     final=final_states(state),
+                     parameters=_parameters(case, model, resolution, own_mass, dt, pymunk))

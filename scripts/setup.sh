@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Set up everything edem needs on a fresh Debian 12 machine (Python 3.11): the virtual environment .venv/
+# with the pip packages, and YADE from Debian's package. Safe to run again: it only adds what is missing.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+as_root() { [ "$(id -u)" = 0 ]; }
+apt_updated=0
+apt_install() {
+    if ! as_root; then
+        echo "setup: '$*' is missing and this is not root: run 'sudo apt-get update && sudo apt-get install -y $*'" >&2
+        return 1
+    fi
+    if [ "$apt_updated" = 0 ]; then apt-get update -q >/dev/null; apt_updated=1; fi
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q "$@" >/dev/null
+}
+
+if [ ! -x .venv/bin/python ]; then
+    python3 -m venv .venv 2>/dev/null || { rm -rf .venv; apt_install python3-venv && python3 -m venv .venv; }
+fi
+.venv/bin/python -m pip install -q --disable-pip-version-check -e '.[dev]' 2>&1 | grep -v '^WARNING: Location' || true
+.venv/bin/python -c 'import edem, numpy, scipy, numba, pymunk, pandas, matplotlib' \
+    || { echo "setup: the Python packages did not install" >&2; exit 1; }
+
+if ! ls /usr/lib/*/yade-double/py/yade >/dev/null 2>&1; then
+    echo "setup: installing YADE from Debian's package (about a minute)" >&2
+    apt_install yade || echo "setup: YADE is missing: its engines will be reported as missing" >&2
+fi
