@@ -15,7 +15,7 @@ the pair, the unit in which the test computes):
 - the cubic's real roots come from the closed form, one root polished by Newton, deflation, the stable
   quadratic formula and guarded Newton polishing; a complex pair whose imaginary part is below
   ``DOUBLE_ROOT_TOL`` times the roots' magnitude is a double real root (a double root is only resolved
-  to about √ε ≈ 1.5e-8 anyway), so no root is lost near a double root;
+  to about √ε ≈ 1.5e-8 anyway), likewise near a triple root, so no root is lost near a multiple root;
 - roots are tried best-conditioned first (largest gap to the other roots); the first member that is a
   real line pair and yields a common point gives the points; if none does, there is no common point;
 - a member is split into its two lines with the adjugate (projective) method, which covers
@@ -24,9 +24,16 @@ the pair, the unit in which the test computes):
   ``DISTANCE_TOL``; where a line misses ellipse i by a hair (negative discriminant) its point of closest
   approach is the candidate, so a tangency is found whichever way rounding tips;
 - common points closer than ``MERGE_TOL`` are one point (a tangency gives a double point): two crossing
-  points that close mean an overlap depth below about 1e-12 L even at the sharpest tips tested
+  points that close mean an overlap depth below about 3e-12 L even at the sharpest tips tested
   (curvature 10³/L);
-- no common point and the centre of one ellipse inside the other means containment (overlapping).
+- no common point (or one) and the centre of one ellipse inside the other means containment
+  (overlapping); identical ellipses (coincident centres, equal coefficients), whose pencil has the
+  vanishing member λ = −1 and a triple root, are containment directly.
+
+With these tolerances the verdict agrees with an independent algebraic oracle on 100,000 random pairs
+wherever moving one ellipse by 1e-9 L does not change the oracle's verdict
+(``tests/test_seed_vs_oracle.py``); "touching" was seen only within about 1e-12 L (overlap) to 4e-11 L
+(gap) of the tangent position along the centre line.
 """
 
 from __future__ import annotations
@@ -44,6 +51,8 @@ MERGE_TOL = 1e-7
 """Common points closer than this (in units of the largest semi-axis) are one point."""
 DOUBLE_ROOT_TOL = 1e-7
 """A complex pair ``u ± iv`` of the cubic with ``|v| <= DOUBLE_ROOT_TOL * max(|u|, |r|)`` is a double root."""
+TRIPLE_ROOT_TOL = 5e-5
+"""A complex pair within this relative distance of the third (real) root makes a triple root (∛ε ≈ 6e-6)."""
 RANK_TOL = 1e-12
 """A member whose adjugate is below this relative size is a double line (rank 1)."""
 
@@ -120,22 +129,17 @@ def _polish(t1, t2, t3, t4, x, gap):
     return x
 
 
-def _real_roots_quadratic(q2, q1, q0, ref):
-    """Real roots of ``q2 x² + q1 x + q0``; a near-real complex pair (see DOUBLE_ROOT_TOL) is a double root."""
-    if q2 == 0.0:
-        return () if q1 == 0.0 else (-q0 / q1,)
+def _quadratic_roots(q2, q1, q0):
+    """Roots of ``q2 x² + q1 x + q0`` (``q2 != 0``): ``(True, x1, x2)`` real ascending, or ``(False, u, v)``
+    for the complex pair ``u ± iv``, ``v > 0``."""
     disc = q1 * q1 - 4.0 * q2 * q0
     if disc >= 0.0:
         q = -0.5 * (q1 + math.copysign(math.sqrt(disc), q1))
         if q == 0.0:
-            return (0.0, 0.0)
+            return True, 0.0, 0.0
         x1, x2 = q / q2, q0 / q
-        return (x1, x2) if x1 <= x2 else (x2, x1)
-    u = -q1 / (2.0 * q2)
-    v = math.sqrt(-disc) / (2.0 * abs(q2))
-    if v <= DOUBLE_ROOT_TOL * max(abs(u), ref):
-        return (u, u)
-    return ()
+        return (True, x1, x2) if x1 <= x2 else (True, x2, x1)
+    return False, -q1 / (2.0 * q2), math.sqrt(-disc) / (2.0 * abs(q2))
 
 
 def _largest_real_root_monic(a, b, c):
@@ -168,7 +172,9 @@ def real_roots_cubic(t1: float, t2: float, t3: float, t4: float) -> tuple[float,
     Newton's method, divided out (backward deflation if it is the larger root, forward otherwise), and
     the quotient solved with the stable quadratic formula; those roots are polished too, with steps
     capped at half the gap to the nearest other root. A complex pair ``u ± iv`` with ``|v|`` at most
-    ``DOUBLE_ROOT_TOL`` times the roots' magnitude is returned as the double root ``u``. When ``t1`` is
+    ``DOUBLE_ROOT_TOL`` times the roots' magnitude is returned as the double root ``u``; one within
+    ``TRIPLE_ROOT_TOL`` of the real root ``r`` (a triple root is resolved to ∛ε only) as the triple root
+    at the mean ``−t2/(3 t1)``. When ``t1`` is
     zero, or so small against the others that ``t2/t1`` overflows, the equation is the quadratic (or
     linear) one.
 
@@ -191,15 +197,25 @@ def real_roots_cubic(t1: float, t2: float, t3: float, t4: float) -> tuple[float,
             else:
                 q1 = t2 + r * t1
                 q0 = t3 + r * q1
-            pair = _real_roots_quadratic(t1, q1, q0, abs(r))
-            if len(pair) == 2:
-                x1, x2 = pair
-                gap = abs(x2 - x1)
-                x1 = _polish(t1, t2, t3, t4, x1, min(gap, abs(x1 - r)))
-                x2 = _polish(t1, t2, t3, t4, x2, min(gap, abs(x2 - r)))
-                pair = (x1, x2)
-            return tuple(sorted((r, *pair)))
-    return _real_roots_quadratic(t2, t3, t4, 0.0)
+            real, x1, x2 = _quadratic_roots(t1, q1, q0)
+            if not real:
+                size = max(abs(x1), abs(r))
+                if x2 <= DOUBLE_ROOT_TOL * size:
+                    return tuple(sorted((r, x1, x1)))
+                if x2 <= TRIPLE_ROOT_TOL * size and abs(x1 - r) <= TRIPLE_ROOT_TOL * size:
+                    mean = -t2 / (3.0 * t1)
+                    return (mean, mean, mean)
+                return (r,)
+            gap = x2 - x1
+            x1 = _polish(t1, t2, t3, t4, x1, min(gap, abs(x1 - r)))
+            x2 = _polish(t1, t2, t3, t4, x2, min(gap, abs(x2 - r)))
+            return tuple(sorted((r, x1, x2)))
+    if t2 == 0.0:
+        return () if t3 == 0.0 else (-t4 / t3,)
+    real, x1, x2 = _quadratic_roots(t2, t3, t4)
+    if real:
+        return (x1, x2)
+    return (x1, x1) if x2 <= DOUBLE_ROOT_TOL * abs(x1) else ()
 
 
 def _lines_of_member(a, h, b, g, f, c):
@@ -220,9 +236,9 @@ def _lines_of_member(a, h, b, g, f, c):
         k = 2
     bkk = (b11, b22, b33)[k]
     if abs(bkk) <= RANK_TOL * size * size:
-        diag = (abs(a), abs(b), abs(c))
-        row = diag.index(max(diag))
-        return (((a, h, g), (h, b, f), (g, f, c))[row],)
+        if abs(a) >= abs(b) and abs(a) >= abs(c):
+            return ((a, h, g),)
+        return ((h, b, f),) if abs(b) >= abs(c) else ((g, f, c),)
     if bkk > 0.0:
         return ()
     beta = math.sqrt(-bkk)
@@ -287,6 +303,24 @@ def _merge(points):
     return merged
 
 
+def _common_points(coefs_i, coefs_j, d, radius_i, roots):
+    """Points of the first real line pair that yields any (best-conditioned root first), and its λ."""
+    gaps = [min((abs(lam - mu) for m, mu in enumerate(roots) if m != k), default=math.inf)
+            for k, lam in enumerate(roots)]
+    size_i = max(map(abs, _member(coefs_i, (0.0, 0.0, 0.0, 0.0), d, 0.0)))
+    size_j = max(map(abs, _member((0.0, 0.0, 0.0, 0.0), coefs_j, d, 1.0)))
+    for _, lam in sorted(zip(gaps, roots, strict=True), reverse=True):
+        member = _member(coefs_i, coefs_j, d, lam)
+        if max(map(abs, member)) <= RANK_TOL * (size_i + abs(lam) * size_j):
+            continue  # the member vanishes: the two equations are proportional
+        found = []
+        for line in _lines_of_member(*member):
+            found.extend(_points_on_line(line, coefs_i, radius_i, coefs_j, d))
+        if found:
+            return _merge(found), lam
+    return [], None
+
+
 @dataclass(frozen=True, eq=False)
 class SeedContact:
     """Outcome of :func:`seed_contact`.
@@ -346,24 +380,8 @@ def seed_contact(ci, theta_i: float, ai: float, bi: float, cj, theta_j: float, a
     coefs_j = ellipse_coefficients(aj / scale, bj / scale, theta_j - alpha)
     radius_i = max(ai, bi) / scale
     roots = real_roots_cubic(*cubic_coefficients(coefs_i, coefs_j, d))
-    size_i = max(map(abs, _member(coefs_i, (0.0, 0.0, 0.0, 0.0), d, 0.0)))
-    size_j = max(map(abs, _member((0.0, 0.0, 0.0, 0.0), coefs_j, d, 1.0)))
-    gaps = []
-    for k, lam in enumerate(roots):
-        others = [abs(lam - mu) for m, mu in enumerate(roots) if m != k]
-        gaps.append(min(others, default=math.inf))
-    points, used = [], None
-    identical = d == 0.0 and max(abs(u - v) for u, v in zip(coefs_i, coefs_j)) <= 1e-14
-    for _, lam in () if identical else sorted(zip(gaps, roots), reverse=True):
-        member = _member(coefs_i, coefs_j, d, lam)
-        if max(map(abs, member)) <= RANK_TOL * (size_i + abs(lam) * size_j):
-            continue
-        found = []
-        for line in _lines_of_member(*member):
-            found.extend(_points_on_line(line, coefs_i, radius_i, coefs_j, d))
-        if found:
-            points, used = _merge(found), lam
-            break
+    identical = d == 0.0 and max(abs(u - v) for u, v in zip(coefs_i, coefs_j, strict=True)) <= 1e-14
+    points, used = ([], None) if identical else _common_points(coefs_i, coefs_j, d, radius_i, roots)
     contained = False
     if len(points) <= 1:
         contained = (coefs_i[0] * d * d < coefs_i[3]) or (coefs_j[0] * d * d < coefs_j[3])

@@ -1,7 +1,7 @@
 """Closed-form rigid-body impacts in 2D: one body on a rigid wall, two bodies without friction.
 
 Formulas from ../shared/REFERENCE_NOTES.md ("Rigid-body impact of an ellipse on a rigid floor") and Stronge,
-*Impact Mechanics* (2000), ch. 4–5 (planar impact with friction; energetic restitution). Conventions: spin
+*Impact Mechanics* (Cambridge, 2000: planar impact with friction, energetic restitution). Conventions: spin
 counter-clockwise positive, ``r × P = r_x P_y − r_y P_x``, the velocity of a body point ``c + r`` is
 ``v + ω ẑ × r = (v_x − ω r_y, v_y + ω r_x)``.
 
@@ -34,40 +34,42 @@ class WallImpact:
     """"frictionless", or the slip phases in order: "stick", "slide", "slide, then stick",
     "slide, then reverse slide"."""
     law_independent: bool
-    """True when u_n is linear in p_n throughout (one phase, or r_n r_t = 0): Newton's kinematic,
+    """True when u_n is linear in p_n throughout (one phase, no friction, or r_n r_t = 0): Newton's kinematic,
     Poisson's kinetic and Stronge's energetic restitution then give this same result."""
 
 
-def wall_impact(m, I, r_contact, n, v, omega, e, mu, law="stronge") -> WallImpact:  # noqa: E741 (I: inertia)
+def wall_impact(m, I, r_contact, n, v, omega, e, mu, law="stronge") -> WallImpact:  # noqa: E741
     """Rigid body (mass m, moment of inertia I about the centroid) hitting a rigid wall at one point.
 
     ``r_contact``: centroid → contact point; ``n``: wall normal into the body's side; ``v``, ``omega``: the
     centroid's velocity and the spin before; ``e``: restitution; ``mu``: Coulomb friction coefficient.
 
-    The normal impulse p is the clock (Stronge ch. 4): along it ``du/dp = W (1, f)`` with the friction ratio
+    The normal impulse p is the clock (Stronge): along it ``du/dp = W (1, f)`` with the friction ratio
     ``f = −sgn(u_t) μ`` while sliding; when the slip stops the contact sticks (``f = −W_nt/W_tt``, u_t stays
     0) if ``μ ≥ μ_crit = |W_nt|/W_tt``, else it slides the other way (sign of W_nt). Compression ends at
     ``u_n = 0`` (impulse p_c, normal work W_c = ∫u_n dp < 0). The impact ends where
 
     * ``law="stronge"`` (energetic): the normal work of restitution is ``−e² W_c``; never gains energy;
-    * ``law="poisson"`` (kinetic): ``p = (1 + e) p_c``; can gain energy when the slip reverses or sticks.
+    * ``law="poisson"`` (kinetic): ``p = (1 + e) p_c``; differs from Stronge when a_n = du_n/dp changes
+      (the slip stops or reverses with ``r_n r_t ≠ 0``).
 
     Each phase is linear in p, so both are exact piecewise (a quadratic per phase for Stronge). With no
     initial slip the path is one phase and the result is the notes' formulas (Newton = Poisson = Stronge):
     ``μ_eff = min(μ, μ_crit)``, ``p_t = −sgn(W_nt) μ_eff p_n``, ``p_n = −(1+e) u_n / (W_nn − μ_eff |W_nt|)``;
     for the dropped ellipse ``μ_crit = |d| h/(k² + h²)`` (:func:`ellipse_floor_drop`). With initial slip or
-    spin the three laws can differ (the notes; Stronge §5.3); Newton's is not offered then.
+    spin the three laws can differ (the notes); Newton's is not offered.
     """
     if law not in LAWS:
         raise ValueError(f"law must be one of {LAWS}, got {law!r}")
     if not 0.0 <= e <= 1.0 or mu < 0.0:
         raise ValueError(f"need 0 <= e <= 1 and mu >= 0, got e={e}, mu={mu}")
     norm = math.hypot(n[0], n[1])
-    nx, ny = n[0] / norm, n[1] / norm
+    nx, ny = float(n[0]) / norm, float(n[1]) / norm
     tx, ty = ny, -nx
     rx, ry = float(r_contact[0]), float(r_contact[1])
+    vx, vy, omega = float(v[0]), float(v[1]), float(omega)
     r_n, r_t = rx * nx + ry * ny, rx * tx + ry * ty
-    ux, uy = v[0] - omega * ry, v[1] + omega * rx
+    ux, uy = vx - omega * ry, vy + omega * rx
     u_n, u_t = ux * nx + uy * ny, ux * tx + uy * ty
     if u_n >= 0.0:
         raise ValueError(f"the contact point is not approaching the wall (u_n = {u_n:.6g} m/s)")
@@ -76,49 +78,49 @@ def wall_impact(m, I, r_contact, n, v, omega, e, mu, law="stronge") -> WallImpac
         u_t = 0.0
 
     p = p_t = work_c = 0.0
-    remaining = None  # after compression: the normal impulse (Poisson) or work (Stronge) still to go
-    phases: list[str] = []
+    remaining = None  # after compression: the normal impulse (Poisson) or normal work (Stronge) still to go
+    phases: list[tuple[str, float]] = []
     slopes: list[float] = []
-    for _ in range(8):  # at most three phases, each split once by the end of compression
+    # Each pass runs one phase to its end: the slip stopping, the end of compression or the end of the
+    # impact. A phase with a_n <= 0 (sliding, large μ) always stops slipping first, since W is positive
+    # definite, and after the slip stops a_n > 0; so at most four passes.
+    for _ in range(6):
         f, phase = _friction_ratio(u_t, w_nt, w_tt, mu)
-        if not phases or phases[-1] != phase or (phase == "slide" and u_t != 0.0 and f * slopes[-1] == 0.0):
-            phases.append(phase)
-        a_n, a_t = w_nn + w_nt * f, w_nt + w_tt * f
+        if not phases or phases[-1] != (phase, f):
+            phases.append((phase, f))
+        a_n, a_t = w_nn + w_nt * f, 0.0 if phase == "stick" else w_nt + w_tt * f
         slopes.append(a_n)
-        span = -u_t / a_t if u_t * a_t < 0.0 else math.inf  # impulse until the slip stops
+        span = -u_t / a_t if u_t * a_t < 0.0 else math.inf  # normal impulse until the slip stops
         if remaining is None:
             dp = -u_n / a_n if a_n > 0.0 else math.inf
         elif law == "poisson":
             dp = remaining
         else:
             dp = 2.0 * remaining / (u_n + math.sqrt(u_n * u_n + 2.0 * a_n * remaining))
-        ends = dp <= span
+        stops = span < dp
         dp = min(dp, span)
         work = u_n * dp + 0.5 * a_n * dp * dp
         p, p_t = p + dp, p_t + f * dp
-        u_n, u_t = u_n + a_n * dp, (u_t + a_t * dp) if not ends or u_t * a_t >= 0.0 else u_t + a_t * dp
-        if not ends:
-            u_t = 0.0  # the slip stopped here
-            if remaining is None:
-                work_c += work
-            else:
-                remaining -= dp if law == "poisson" else work
-            continue
-        if remaining is not None:
+        u_n, u_t = u_n + a_n * dp, 0.0 if stops else u_t + a_t * dp
+        if remaining is None:
+            work_c += work
+            if not stops:  # end of compression
+                u_n = 0.0
+                remaining = e * p if law == "poisson" else -e * e * work_c
+                if remaining == 0.0:
+                    break
+        elif stops:
+            remaining -= dp if law == "poisson" else work
+        else:
             break
-        work_c += work
-        u_n = 0.0
-        remaining = e * p if law == "poisson" else -e * e * work_c
-        if remaining == 0.0:
-            break
-    else:  # pragma: no cover - the phase count is bounded above
+    else:  # pragma: no cover - bounded above
         raise RuntimeError("impact phases did not terminate")
 
     px, py = p * nx + p_t * tx, p * ny + p_t * ty
     regime = "frictionless" if mu == 0.0 else ", then ".join(
-        ("reverse slide" if k and ph == "slide" else ph) for k, ph in enumerate(phases))
+        "reverse slide" if k and name == "slide" else name for k, (name, _) in enumerate(phases))
     independent = max(slopes) - min(slopes) <= 1e-12 * max(slopes)
-    return WallImpact(vx=v[0] + px / m, vy=v[1] + py / m, omega=omega + (rx * py - ry * px) / I,
+    return WallImpact(vx=vx + px / m, vy=vy + py / m, omega=omega + (rx * py - ry * px) / I,
                       p_n=p, p_t=p_t, regime=regime, law_independent=independent)
 
 
@@ -155,16 +157,17 @@ def pair_impact(m1, I1, m2, I2, r1, r2, n, v1, w1, v2, w2, e) -> PairImpact:  # 
     angular momentum are conserved; the kinetic energy drops by ``(1−e²) u_n²/(2K)``.
     """
     norm = math.hypot(n[0], n[1])
-    nx, ny = n[0] / norm, n[1] / norm
-    c1 = r1[0] * ny - r1[1] * nx
-    c2 = r2[0] * ny - r2[1] * nx
-    u_n = (v2[0] - w2 * r2[1] - v1[0] + w1 * r1[1]) * nx + (v2[1] + w2 * r2[0] - v1[1] - w1 * r1[0]) * ny
+    nx, ny = float(n[0]) / norm, float(n[1]) / norm
+    (r1x, r1y), (r2x, r2y), (v1x, v1y), (v2x, v2y) = ((float(x), float(y)) for x, y in (r1, r2, v1, v2))
+    w1, w2 = float(w1), float(w2)
+    c1, c2 = r1x * ny - r1y * nx, r2x * ny - r2y * nx  # r × n
+    u_n = (v2x - w2 * r2y - v1x + w1 * r1y) * nx + (v2y + w2 * r2x - v1y - w1 * r1x) * ny
     if u_n >= 0.0:
         raise ValueError(f"the bodies are not approaching at the contact (u_n = {u_n:.6g} m/s)")
     k = 1.0 / m1 + 1.0 / m2 + c1 * c1 / I1 + c2 * c2 / I2
     j = -(1.0 + e) * u_n / k
-    return PairImpact(v1=(v1[0] - j * nx / m1, v1[1] - j * ny / m1), w1=w1 - j * c1 / I1,
-                      v2=(v2[0] + j * nx / m2, v2[1] + j * ny / m2), w2=w2 + j * c2 / I2,
+    return PairImpact(v1=(v1x - j * nx / m1, v1y - j * ny / m1), w1=w1 - j * c1 / I1,
+                      v2=(v2x + j * nx / m2, v2y + j * ny / m2), w2=w2 + j * c2 / I2,
                       impulse=j, u_n=u_n, mobility=k)
 
 

@@ -191,14 +191,14 @@ def _parameters(case, model: Model, resolution: int, own_mass: bool, dt: float, 
 
 
 def run(case, resolution: int = 64, own_mass: bool = False, iterations: int = ITERATIONS) -> RunResult:
-    """Run ``case`` in pymunk, ellipses as ``resolution``-gons; masses from the case unless ``own_mass``."""
+    """Run ``case`` in pymunk: ellipses as ``resolution``-gons, masses from the case unless ``own_mass``,
+    ``iterations`` solver sweeps per step."""
     pymunk = _pymunk()
     start = time.perf_counter()
     model = build(case, resolution, own_mass, iterations)
     dt = case.dt if case.dt is not None else default_dt(case)
     steps = round(case.duration / dt)
     state = model.state()
-    _check(0.0, state)
     trajectory = TrajectoryRecorder(len(case.bodies), case.sample_interval)
     trajectory.record(0.0, state)
     impacts = ImpactRecorder(state[:, 3:])

@@ -57,7 +57,7 @@ def pair_status(ci, ti, ai, bi, cj, tj, aj, bj) -> np.ndarray:
     return oracle_status(ellipse_matrices(ci, ti, ai, bi), ellipse_matrices(cj, tj, aj, bj))
 
 
-def tangent_distance(ci, ti, ai, bi, direction, tj, aj, bj, iterations: int = 80) -> np.ndarray:
+def tangent_distance(ci, ti, ai, bi, direction, tj, aj, bj, iterations: int = 60) -> np.ndarray:
     """Distance t along unit ``direction`` at which ellipse j centred at ``ci + t·direction`` touches i.
 
     Bisection on the oracle between t = 0 (overlapping) and the sum of the bounding radii (separated):

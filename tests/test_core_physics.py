@@ -24,9 +24,11 @@ def first_impact(result, other="wall:0"):
 @pytest.mark.parametrize("e", [0.5, 0.8])
 @pytest.mark.parametrize("shape,angle", [("circle", 0.0), ("ellipse", 0.0), ("ellipse", 90.0)])
 def test_central_rebound_equals_restitution(make_case, shape, angle, e):
-    """Circles and axis-aligned ellipses: vy⁺/v0 = e within 0.5 % at the default dt (T_c/50)."""
+    """Circles and axis-aligned ellipses: vy⁺/v0 = e within 0.5 % at the default dt (T_c/50). Gravity is off:
+    during a contact of T_c ≈ 1 ms it would change vy by g·T_c ≈ 1 % of v0 = 1 m/s."""
     a = 0.01 if shape == "circle" else 0.014142135623730952
-    case = make_case(shape=shape, a=a, angle=angle, restitution=e, height=0.002, duration=0.03)
+    case = make_case(shape=shape, a=a, angle=angle, restitution=e, height=1e-4, duration=0.004,
+                     velocity=(0.0, -1.0), gravity=(0.0, 0.0))
     imp = first_impact(run(case))
     ratio = -imp["post"]["vy"] / imp["pre"]["vy"]
     print(f"{shape} {angle}°, e = {e}: vy+/v0 = {ratio:.6f} (error {ratio / e - 1:+.4%}), "
@@ -57,9 +59,8 @@ def test_tilted_frictionless_impact_matches_rigid_body(make_case, ratio, e):
     imp = first_impact(result)
     v0 = -imp["pre"]["vy"]
     theory = rigid_frictionless_drop(a, b, math.radians(30.0), v0, e)
-    y = result.trajectory["y"]
-    h = math.sqrt(a * a * 0.25 + b * b * 0.75)
-    overlap = h - y.min()
+    tr = result.trajectory
+    overlap = np.max(np.sqrt(a * a * np.sin(tr["angle"]) ** 2 + b * b * np.cos(tr["angle"]) ** 2) - tr["y"])
     errors = {k: abs(imp["post"][k] - theory[k]) / (v0 / b if k == "omega" else v0) for k in theory}
     print(f"a/b = {ratio}, e = {e}: v0 = {v0:.5f} m/s, max overlap {overlap / b:.3%} of b")
     for k in theory:
@@ -89,22 +90,33 @@ def test_two_ellipse_collision_conserves_momentum():
 
 
 def test_energy_conserved_to_second_order(make_case):
-    """No damping, no friction: the worst energy error over a bounce falls as dt² (velocity Verlet)."""
-    probe = make_case(angle=30.0, restitution=1.0, height=0.002, duration=0.025)
+    """No damping, no friction: a tilted ellipse's energy error over a bounce falls as dt² (velocity Verlet).
+
+    The error of one contact depends on where its start and end fall inside a step (the spring's force has a
+    kink at zero overlap), so each dt is run at five phases of the contact start within a step and the worst
+    error is taken: that envelope is what scales as dt².
+    """
+    v0 = 0.2
+    probe = make_case(angle=30.0, restitution=1.0, gravity=(0.0, 0.0), velocity=(0.0, -v0))
     tc = contact_time(probe)
     rows = []
     for steps in (20, 40, 80, 160):
-        case = make_case(angle=30.0, restitution=1.0, height=0.002, duration=0.025, dt=tc / steps)
-        result = run(case)
-        total = result.energy["total"]
-        err = np.abs(total - total[0]).max() / abs(result.energy["kinetic"].max())
-        rows.append((tc / steps, err))
-        print(f"dt = T_c/{steps}: max |E - E0| / KE_max = {err:.3e} ({len(result.impacts)} episodes)")
+        dt = tc / steps
+        worst = 0.0
+        for phase in (0.1, 0.3, 0.5, 0.7, 0.9):
+            gap = (10 + phase) * v0 * dt
+            case = make_case(angle=30.0, restitution=1.0, gravity=(0.0, 0.0), velocity=(0.0, -v0), height=gap,
+                             duration=gap / v0 + 3 * tc, dt=dt)
+            result = run(case)
+            total = result.energy["total"]
+            worst = max(worst, np.abs(total - total[0]).max() / result.energy["kinetic"][0])
+        rows.append((dt, worst))
+        print(f"dt = T_c/{steps}: worst |E - E0| / E0 over the bounce and five phases = {worst:.3e}")
     dts, errs = np.array(rows).T
     order = np.polyfit(np.log(dts), np.log(errs), 1)[0]
     print(f"fitted order {order:.3f}")
     assert 1.8 < order < 2.3
-    assert errs[-1] < 1e-3
+    assert errs[-1] < 1e-4
 
 
 @pytest.mark.parametrize("path", CASES, ids=lambda p: p.stem)

@@ -1,0 +1,201 @@
+"""The core's time loop on the compiled kernels: the same run as :func:`edem.simulate.run`, fast.
+
+:class:`System` holds the arrays the kernels of :mod:`edem.kernels` advance (state, Verlet lists, the
+contact lists with their tangential springs). :func:`run_fast` drives it exactly as the reference path's
+loop runs: the kernels run many steps per call and come back to Python only where the reference path
+does something besides stepping: a trajectory sample, an energy check (every 64 steps), the last step, and
+a step where some body's set of contact partners changed, which the impact recorder must see (with the
+velocities of the step before, given to the recorder first when it missed that step).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from . import __version__, kernels
+from .neighbors import VerletLists
+from .observables import kinetic_energy, potential_energy
+from .output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
+from .restitution import damping_ratio
+from .simulate import check_state, energy_scale
+from .state import State
+from .timestep import contact_time, default_dt, stability_limit
+
+CHECK_INTERVAL = 64
+"""Steps between energy checks, as in the reference path."""
+
+
+class System:
+    """A case's bodies, walls and contact law as the kernels' arrays, advanced in place on ``state``."""
+
+    def __init__(self, case, state: State, dt: float, skin: float | None = None):
+        self.state = state
+        n = state.n
+        self.radius = np.array([b.shape.bounding_radius for b in case.bodies], dtype=float)
+        self.wall_point = np.array([w.point for w in case.walls], dtype=float).reshape(-1, 2)
+        self.wall_normal = np.array([np.asarray(w.normal) / math.hypot(*w.normal) for w in case.walls],
+                                    dtype=float).reshape(-1, 2)
+        self.wall_mu = np.array([case.wall_friction(k) for k in range(len(case.walls))], dtype=float)
+        law = case.contact
+        par = np.zeros(9)
+        par[[kernels.P_K, kernels.P_KT, kernels.P_ZETA, kernels.P_MU, kernels.P_DT]] = (
+            law.stiffness, law.tangential_stiffness, damping_ratio(law.restitution), law.friction, dt)
+        par[kernels.P_GX], par[kernels.P_GY] = case.gravity
+        par[kernels.P_CONTACT_MASS] = 1.0 if law.damping_mass == "contact" else 0.0
+        self.lists = VerletLists(self.radius, (self.wall_point, self.wall_normal), skin)
+        par[kernels.P_SKIN] = self.lists.skin
+        self.par, self.tol = par, kernels.tolerances()
+        self.force, self.torque = np.zeros((n, 2)), np.zeros(n)
+        self.vel_prev, self.scratch, self.trig = np.zeros((n, 3)), np.zeros((n, 2)), np.zeros((n, 2))
+        self.work, self.pts = np.zeros((8, 3)), np.zeros((8, 4))
+        self.meta = np.zeros(kernels.META_SIZE, dtype=np.int64)
+        self._allocate_contacts()
+        self.steps = 0
+
+    def _allocate_contacts(self) -> None:
+        """Contact and event arrays for as many contacts as the neighbour arrays can yield (kept contents)."""
+        cap = len(self.lists.pair_j) + 4 * len(self.lists.wall_idx)
+        key, xi, depth = np.zeros((2, cap), dtype=np.int64), np.zeros((2, cap, 2)), np.zeros((2, cap))
+        if hasattr(self, "ckey"):
+            old = self.ckey.shape[1]
+            key[:, :old], xi[:, :old], depth[:, :old] = self.ckey, self.cxi, self.cdepth
+        self.ckey, self.cxi, self.cdepth = key, xi, depth
+        self.events = np.zeros((2, cap), dtype=np.int64)
+
+    def _arrays(self) -> tuple:
+        s, li = self.state, self.lists
+        return (s.pos, s.angle, s.vel, s.omega, s.code, s.a, s.b, s.mass, s.inertia, self.radius,
+                self.wall_point, self.wall_normal, self.wall_mu, self.par, self.tol, self.force, self.torque,
+                li.ref, li.pair_start, li.pair_j, li.wall_start, li.wall_idx, self.ckey, self.cxi, self.cdepth)
+
+    def start(self) -> None:
+        """Build the neighbour lists and compute the forces of the initial state (step 0)."""
+        self.lists.build(self.state.pos)
+        self._allocate_contacts()
+        self.meta[kernels.M_BUILDS] = 1
+        arrays = self._arrays()
+        kernels.contact_forces(*arrays[:17], *arrays[18:], self.trig, self.work, self.pts, self.meta)
+
+    def advance(self, steps: int, record: bool = False) -> int:
+        """Run up to ``steps`` steps; with ``record`` stop after a step whose contact partners changed
+        (then :attr:`changed` is True). Return the number of steps done."""
+        done = 0
+        while done < steps:
+            done += kernels.advance(steps - done, record, *self._arrays(), self.events, self.vel_prev,
+                                    self.scratch, self.trig, self.work, self.pts, self.meta)
+            status = self.meta[kernels.M_STATUS]
+            if status == kernels.GROW:
+                self.lists.grow(int(self.meta[kernels.M_NEED_PAIRS]), int(self.meta[kernels.M_NEED_WALLS]))
+                self._allocate_contacts()
+            elif status == kernels.EVENT:
+                break
+        self.steps += done
+        return done
+
+    @property
+    def changed(self) -> bool:
+        return self.meta[kernels.M_STATUS] == kernels.EVENT
+
+    def partner_changes(self) -> tuple[list, list]:
+        """The (body, "wall:K" | "body:K") pairs that started and ended touching in the last step."""
+        stride = len(self.wall_point) + self.state.n
+        n_walls = len(self.wall_point)
+
+        def partners(codes):
+            out = []
+            for code in codes.tolist():
+                i, p = divmod(code, stride)
+                if p < n_walls:
+                    out.append((i, f"wall:{p}"))
+                else:
+                    out += [(i, f"body:{p - n_walls}"), (p - n_walls, f"body:{i}")]
+            return out
+
+        return (partners(self.events[0, :self.meta[kernels.M_STARTED]]),
+                partners(self.events[1, :self.meta[kernels.M_ENDED]]))
+
+    def elastic_energy(self) -> float:
+        return kernels.elastic_energy(self.ckey, self.cxi, self.cdepth, self.par, self.meta)
+
+    def contacts(self) -> tuple[int, int]:
+        """(body–body contacts, body–wall contacts) of the current step."""
+        side, count = self.meta[kernels.M_SIDE], self.meta[kernels.M_CONTACTS]
+        p = self.ckey[side, :count] % (4 * len(self.wall_point) + self.state.n)
+        walls = int(np.count_nonzero(p < 4 * len(self.wall_point)))
+        return int(count) - walls, walls
+
+    @property
+    def builds(self) -> int:
+        return int(self.meta[kernels.M_BUILDS])
+
+
+def _next_stop(traj: TrajectoryRecorder, step: int, steps: int, dt: float) -> int:
+    """The first step after ``step`` at which the reference loop samples, checks or ends."""
+    stop = min(steps, (step // CHECK_INTERVAL + 1) * CHECK_INTERVAL)
+    due = max(step + 1, math.ceil(traj.next_t / dt) - 1)
+    while due < stop and not traj.due(due * dt):
+        due += 1
+    return min(stop, due)
+
+
+def run_fast(case, dt: float | None = None) -> RunResult:
+    """Run ``case`` in the core on the compiled kernels; the same outputs as :func:`edem.simulate.run`."""
+    dt = dt if dt is not None else case.dt if case.dt is not None else default_dt(case)
+    steps = max(1, math.ceil(case.duration / dt - 1e-9))
+    state = State.from_case(case)
+    system = System(case, state, dt)
+    traj = TrajectoryRecorder(state.n, case.sample_interval)
+    impacts = ImpactRecorder(state.velocities())
+    partners: set = set()
+    reported = 0
+    energy_rows = []
+    start = time.perf_counter()
+
+    def energies(t):
+        kin, pot, el = kinetic_energy(state), potential_energy(state, case.gravity), system.elastic_energy()
+        return (t, kin, pot, el, kin + pot + el)
+
+    system.start()
+    e0 = energies(0.0)
+    scale = energy_scale(case, state)
+    traj.record(0.0, state.table())
+    energy_rows.append(e0)
+    step = 0
+    while step < steps:
+        stop = _next_stop(traj, step, steps, dt)
+        step += system.advance(stop - step, record=True)
+        t = step * dt
+        if system.changed:
+            if reported != step - 1:
+                impacts.step((step - 1) * dt, system.vel_prev, partners)
+            started, ended = system.partner_changes()
+            partners.difference_update(ended)
+            partners.update(started)
+            impacts.step(t, state.velocities(), partners)
+            reported = step
+        if step != stop:
+            continue
+        if traj.due(t) or step == steps:
+            row = energies(t)
+            check_state(state, t, row[4], e0[4], scale)
+            energy_rows.append(row)
+            traj.record(t, state.table())
+        elif step % CHECK_INTERVAL == 0:
+            check_state(state, t, energies(t)[4], e0[4], scale)
+    wall = time.perf_counter() - start
+    energy = np.array(energy_rows)
+    return RunResult(
+        case=case.name, engine="edem", engine_version=f"edem {__version__} (kernels)", dt=dt,
+        steps=steps, wall_time_s=wall, trajectory=traj.finish(steps * dt, state.table()),
+        impacts=impacts.finish(), final=final_states(state.table()),
+        parameters={"path": "kernels", "stiffness": case.contact.stiffness,
+                    "tangential_stiffness": case.contact.tangential_stiffness,
+                    "damping_ratio": float(system.par[kernels.P_ZETA]), "damping_mass": case.contact.damping_mass,
+                    "contact_time": contact_time(case), "stability_limit": stability_limit(case),
+                    "integrator": "velocity Verlet (kick-drift-kick)", "skin": system.lists.skin,
+                    "neighbour_builds": system.builds},
+        energy={name: energy[:, k] for k, name in enumerate(("t", "kinetic", "potential", "elastic", "total"))},
+    )

@@ -1,0 +1,677 @@
+"""Compiled (numba) kernels of the core: contact detection, contact geometry, forces and the time loop.
+
+These are the reference path's algorithms (:mod:`edem.pencil`, :mod:`edem.geometry`, :mod:`edem.forces`,
+:mod:`edem.simulate`) ported operation by operation, so that both agree to round-off; what differs:
+
+- the seed's local frame is entered with ``cos(θ − α) = cos θ cos α + sin θ sin α`` from each body's
+  cos θ, sin θ (computed once per step) and ``cos α, sin α = (c_j − c_i)/d``, instead of ``atan2`` and two
+  more cosines and sines per pair;
+- before the pencil, a pair of ellipses is rejected when one of five axes separates them by more than
+  ``SEPARATION_TOL`` times the largest semi-axis (the centre line and the four axes of the two ellipses;
+  an ellipse projects onto its own axes as ``[−a, a]`` and ``[−b, b]``): such a pair has no common point
+  and neither centre inside the other, so the seed's test would find it separated;
+- the pencil's tolerances are passed in (``tol``, from :func:`tolerances`), so that the cached machine
+  code always uses the values of :mod:`edem.pencil` and :mod:`edem.geometry`.
+
+The contact list of a step is built in the reference path's order (body i ascending; its walls, then its
+partners j > i ascending), so every force is summed in the same order. A contact's key is
+``i·(4 n_walls + n) + p`` with ``p = 4 w + feature`` for wall w (the feature is the corner of a rectangle,
+0 otherwise) and ``p = 4 n_walls + j`` for body j: keys ascend along the list, and the tangential spring ξ
+of a persistent contact is found in the previous step's list by a merge. A step is the reference path's
+kick–drift–kick velocity Verlet; the neighbour lists (:mod:`edem.neighbors`) are rebuilt at the start of a
+step when the positions the step will reach are more than skin/2 from the last build.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from . import geometry, pencil
+from .neighbors import build_pairs, build_walls
+
+CIRCLE, ELLIPSE, RECTANGLE = 0, 1, 2  # edem.shapes codes (checked in tests/test_kernels.py)
+SEPARATION_TOL = 1e-9
+"""A separating axis rejects a pair only when the gap exceeds this fraction of the largest semi-axis."""
+
+# tolerances (tol[...]): the reference modules' values
+T_DISTANCE, T_MERGE, T_DOUBLE_ROOT, T_RANK, T_ALIGN, T_NEWTON = range(6)
+# parameters (par[...])
+P_K, P_KT, P_ZETA, P_MU, P_DT, P_GX, P_GY, P_CONTACT_MASS, P_SKIN = range(9)
+# counters and flags (meta[...])
+M_SIDE, M_CONTACTS, M_PREVIOUS, M_REPORTED, M_STARTED, M_ENDED, M_STATUS, M_BUILDS, M_NEED_PAIRS, \
+    M_NEED_WALLS = range(10)
+META_SIZE = 10
+# status after advance()
+DONE, EVENT, GROW = 0, 1, 2
+
+
+def tolerances() -> np.ndarray:
+    """The tolerances of the seed's test and the contact geometry, as the kernels take them."""
+    return np.array([pencil.DISTANCE_TOL, pencil.MERGE_TOL, pencil.DOUBLE_ROOT_TOL, pencil.RANK_TOL,
+                     geometry._ALIGN_TOL, float(pencil._NEWTON_STEPS)])
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The cubic of eq. (10) (edem.pencil.real_roots_cubic)
+
+@njit(cache=True)
+def _poly(t1, t2, t3, t4, x):
+    return ((t1 * x + t2) * x + t3) * x + t4
+
+
+@njit(cache=True)
+def _polish(t1, t2, t3, t4, x, gap, steps):
+    px = _poly(t1, t2, t3, t4, x)
+    for _ in range(steps):
+        dp = (3.0 * t1 * x + 2.0 * t2) * x + t3
+        if px == 0.0 or dp == 0.0:
+            break
+        dx = px / dp
+        if abs(dx) > 0.5 * gap:
+            break
+        xn = x - dx
+        pn = _poly(t1, t2, t3, t4, xn)
+        if abs(pn) >= abs(px):
+            break
+        x, px = xn, pn
+    return x
+
+
+@njit(cache=True)
+def _quadratic(q2, q1, q0, ref, double_tol):
+    """(count, x1, x2) of ``q2 x² + q1 x + q0``, ascending; a near-real complex pair is a double root."""
+    if q2 == 0.0:
+        if q1 == 0.0:
+            return 0, 0.0, 0.0
+        return 1, -q0 / q1, 0.0
+    disc = q1 * q1 - 4.0 * q2 * q0
+    if disc >= 0.0:
+        q = -0.5 * (q1 + math.copysign(math.sqrt(disc), q1))
+        if q == 0.0:
+            return 2, 0.0, 0.0
+        x1, x2 = q / q2, q0 / q
+        if x1 <= x2:
+            return 2, x1, x2
+        return 2, x2, x1
+    u = -q1 / (2.0 * q2)
+    v = math.sqrt(-disc) / (2.0 * abs(q2))
+    if v <= double_tol * max(abs(u), ref):
+        return 2, u, u
+    return 0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _largest_root_monic(a, b, c):
+    s = max(abs(a), math.sqrt(abs(b)), np.cbrt(abs(c)))
+    if s == 0.0:
+        return 0.0
+    a, b, c = a / s, b / s / s, c / s / s / s
+    q = (a * a - 3.0 * b) / 9.0
+    r = (2.0 * a * a * a - 9.0 * a * b + 27.0 * c) / 54.0
+    q3 = q * q * q
+    if r * r < q3:
+        phi = math.acos(max(-1.0, min(1.0, r / math.sqrt(q3))))
+        m = -2.0 * math.sqrt(q)
+        x = 0.0
+        for k in range(3):
+            xk = m * math.cos((phi + 2.0 * math.pi * k) / 3.0) - a / 3.0
+            if abs(xk) > abs(x):
+                x = xk
+    else:
+        big = -math.copysign(np.cbrt(abs(r) + math.sqrt(r * r - q3)), r)
+        x = big + (q / big if big != 0.0 else 0.0) - a / 3.0
+    return s * x
+
+
+@njit(cache=True)
+def cubic_roots(t1, t2, t3, t4, tol):
+    """(count, r0, r1, r2): the real roots of ``t1 x³ + t2 x² + t3 x + t4`` ascending, as
+    :func:`edem.pencil.real_roots_cubic` (count 0 when every coefficient is zero)."""
+    scale = max(abs(t1), abs(t2), abs(t3), abs(t4))
+    if scale == 0.0:
+        return 0, 0.0, 0.0, 0.0
+    t1, t2, t3, t4 = t1 / scale, t2 / scale, t3 / scale, t4 / scale
+    steps = int(tol[T_NEWTON])
+    if t1 != 0.0:
+        a, b, c = t2 / t1, t3 / t1, t4 / t1
+        if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
+            r = _polish(t1, t2, t3, t4, _largest_root_monic(a, b, c), math.inf, steps)
+            if r != 0.0 and abs(r) ** 3 * abs(t1) >= abs(t4):
+                q0 = -t4 / r
+                q1 = (q0 - t3) / r
+            else:
+                q1 = t2 + r * t1
+                q0 = t3 + r * q1
+            count, x1, x2 = _quadratic(t1, q1, q0, abs(r), tol[T_DOUBLE_ROOT])
+            if count == 0:
+                return 1, r, 0.0, 0.0
+            gap = abs(x2 - x1)
+            x1 = _polish(t1, t2, t3, t4, x1, min(gap, abs(x1 - r)), steps)
+            x2 = _polish(t1, t2, t3, t4, x2, min(gap, abs(x2 - r)), steps)
+            lo, hi = min(x1, x2), max(x1, x2)
+            if r <= lo:
+                return 3, r, lo, hi
+            if r <= hi:
+                return 3, lo, r, hi
+            return 3, lo, hi, r
+    count, x1, x2 = _quadratic(t2, t3, t4, 0.0, tol[T_DOUBLE_ROOT])
+    return count, x1, x2, 0.0
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The seed's test (edem.pencil.seed_contact): line pairs of the pencil and their common points
+
+@njit(cache=True)
+def _lines(a, h, b, g, f, c, rank_tol, out):
+    """The real lines of a degenerate member into ``out[0:2]`` (rows p, q, r); return how many."""
+    b11, b22, b33 = b * c - f * f, a * c - g * g, a * b - h * h
+    b12, b13, b23 = f * g - h * c, h * f - b * g, g * h - a * f
+    size = max(abs(a), abs(h), abs(b), abs(g), abs(f), abs(c))
+    k = 0
+    bkk = b11
+    if abs(b22) > abs(b11):
+        k, bkk = 1, b22
+    if abs(b33) > abs(bkk):
+        k, bkk = 2, b33
+    if abs(bkk) <= rank_tol * size * size:
+        da, db, dc = abs(a), abs(b), abs(c)
+        if da >= db and da >= dc:
+            out[0, 0], out[0, 1], out[0, 2] = a, h, g
+        elif db >= dc:
+            out[0, 0], out[0, 1], out[0, 2] = h, b, f
+        else:
+            out[0, 0], out[0, 1], out[0, 2] = g, f, c
+        return 1
+    if bkk > 0.0:
+        return 0
+    beta = math.sqrt(-bkk)
+    if k == 0:
+        p1, p2, p3 = b11, b12, b13
+    elif k == 1:
+        p1, p2, p3 = b12, b22, b23
+    else:
+        p1, p2, p3 = b13, b23, b33
+    p1, p2, p3 = p1 / beta, p2 / beta, p3 / beta
+    m = out[2:5]  # the rank-one matrix M + [p]x
+    m[0, 0], m[0, 1], m[0, 2] = a, h - p3, g + p2
+    m[1, 0], m[1, 1], m[1, 2] = h + p3, b, f - p1
+    m[2, 0], m[2, 1], m[2, 2] = g - p2, f + p1, c
+    best, row, col = -1.0, 0, 0
+    for i in range(3):
+        for j in range(3):
+            if abs(m[i, j]) > best:
+                best, row, col = abs(m[i, j]), i, j
+    out[0, 0], out[0, 1], out[0, 2] = m[row, 0], m[row, 1], m[row, 2]
+    out[1, 0], out[1, 1], out[1, 2] = m[0, col], m[1, col], m[2, col]
+    return 2
+
+
+@njit(cache=True)
+def _distance(a, b, c, d, x0, x, y):
+    u = x - x0
+    gx, gy = a * u + b * y, b * u + c * y
+    value = u * gx + y * gy - d
+    grad = 2.0 * math.hypot(gx, gy)
+    return abs(value) / grad if grad > 0.0 else math.inf
+
+
+@njit(cache=True)
+def _points_on_line(p, q, r, ci, radius_i, cj, d, dist_tol, pts, n):
+    """Append to ``pts[n:]`` the line's intersections with ellipse i that lie on ellipse j; return the count."""
+    norm = math.hypot(p, q)
+    if norm == 0.0 or abs(r) > norm * radius_i * (1.0 + 1e-6):
+        return n
+    ux, uy = -q / norm, p / norm
+    x0, y0 = -r * p / (norm * norm), -r * q / (norm * norm)
+    a, b, c, dd = ci[0], ci[1], ci[2], ci[3]
+    alpha = a * ux * ux + 2.0 * b * ux * uy + c * uy * uy
+    beta = a * ux * x0 + b * (ux * y0 + uy * x0) + c * uy * y0
+    gamma = a * x0 * x0 + 2.0 * b * x0 * y0 + c * y0 * y0 - dd
+    disc = beta * beta - alpha * gamma
+    count = 1
+    if disc >= 0.0:
+        qq = -(beta + math.copysign(math.sqrt(disc), beta))
+        if qq != 0.0:
+            t_a, t_b, count = qq / alpha, gamma / qq, 2
+        else:
+            t_a, t_b = 0.0, 0.0
+    else:
+        t_a, t_b = -beta / alpha, 0.0
+    for k in range(count):
+        t = t_a if k == 0 else t_b
+        x, y = x0 + t * ux, y0 + t * uy
+        if (_distance(a, b, c, dd, 0.0, x, y) <= dist_tol
+                and _distance(cj[0], cj[1], cj[2], cj[3], d, x, y) <= dist_tol):
+            pts[n, 0], pts[n, 1] = x, y
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _coefficients(c0, s0, a0, b0, ca, sa, scale):
+    """(A, B, C, D) of eq. (7) for semi-axes a0/scale, b0/scale at the angle whose cos and sin are
+    ``c0 ca + s0 sa`` and ``s0 ca − c0 sa`` (the body's angle less α)."""
+    c, s = c0 * ca + s0 * sa, s0 * ca - c0 * sa
+    a2, b2 = (a0 / scale) * (a0 / scale), (b0 / scale) * (b0 / scale)
+    return b2 * c * c + a2 * s * s, (b2 - a2) * c * s, b2 * s * s + a2 * c * c, a2 * b2
+
+
+@njit(cache=True)
+def seed_points(xi, yi, cos_i, sin_i, ai, bi, xj, yj, cos_j, sin_j, aj, bj, tol, work, pts):
+    """The seed's test (:func:`edem.pencil.seed_contact`); body angles given by their cos and sin.
+
+    Writes the common points (global) into ``pts[:count, :2]`` and returns ``(count, contained)``;
+    separated is ``count == 0`` and not contained. ``work`` is an (8, 3) scratch array.
+    """
+    dx, dy = xj - xi, yj - yi
+    dist = math.hypot(dx, dy)
+    if dist > max(ai, bi) + max(aj, bj):
+        return 0, False
+    scale = max(max(ai, bi), max(aj, bj))
+    ca, sa = (dx / dist, dy / dist) if dist > 0.0 else (1.0, 0.0)
+    d = dist / scale
+    ci = _coefficients(cos_i, sin_i, ai, bi, ca, sa, scale)
+    cj = _coefficients(cos_j, sin_j, aj, bj, ca, sa, scale)
+    ai_, bi_, ci_, di = ci
+    aj_, bj_, cj_, dj = cj
+    radius_i = max(ai, bi) / scale
+    delta_i = ai_ * ci_ - bi_ * bi_
+    delta_j = aj_ * cj_ - bj_ * bj_
+    d2 = d * d
+    t1 = -dj * delta_j
+    t2 = ai_ * (delta_j * d2 - cj_ * dj) + 2.0 * bi_ * bj_ * dj - ci_ * aj_ * dj - delta_j * di
+    t3 = di * (2.0 * bi_ * bj_ - ci_ * aj_ - ai_ * cj_) + delta_i * (aj_ * d2 - dj)
+    t4 = -di * delta_i
+    count, r0, r1, r2 = cubic_roots(t1, t2, t3, t4, tol)
+    roots = (r0, r1, r2)
+    size_i = max(abs(ai_), abs(bi_), abs(ci_), abs(di))
+    size_j = max(abs(aj_), abs(bj_), abs(cj_), abs(dj - aj_ * d * d), abs(aj_) * d)
+    order = work[5:8]  # (gap, root), tried as sorted(zip(gaps, roots), reverse=True)
+    for k in range(count):
+        gap = math.inf
+        for m in range(count):
+            if m != k:
+                gap = min(gap, abs(roots[k] - roots[m]))
+        g0, l0 = gap, roots[k]
+        m = k - 1
+        while m >= 0 and (order[m, 0] < g0 or (order[m, 0] == g0 and order[m, 1] < l0)):
+            order[m + 1, 0], order[m + 1, 1] = order[m, 0], order[m, 1]
+            m -= 1
+        order[m + 1, 0], order[m + 1, 1] = g0, l0
+    npts = 0
+    for k in range(count):
+        lam = order[k, 1]
+        ma, mh, mb = lam * aj_ + ai_, lam * bj_ + bi_, lam * cj_ + ci_
+        mg, mf = -lam * aj_ * d, -lam * bj_ * d
+        mc = lam * aj_ * d * d - lam * dj - di
+        if max(abs(ma), abs(mh), abs(mb), abs(mg), abs(mf), abs(mc)) <= tol[T_RANK] * (size_i + abs(lam) * size_j):
+            continue
+        found = 0
+        for line in range(_lines(ma, mh, mb, mg, mf, mc, tol[T_RANK], work)):
+            found = _points_on_line(work[line, 0], work[line, 1], work[line, 2], ci, radius_i, cj, d,
+                                    tol[T_DISTANCE], pts, found)
+        if found:
+            for m in range(found):  # points closer than MERGE_TOL become their mean
+                x, y = pts[m, 0], pts[m, 1]
+                for q in range(npts):
+                    if math.hypot(x - pts[q, 0], y - pts[q, 1]) <= tol[T_MERGE]:
+                        pts[q, 0], pts[q, 1] = 0.5 * (x + pts[q, 0]), 0.5 * (y + pts[q, 1])
+                        break
+                else:
+                    pts[npts, 0], pts[npts, 1] = x, y
+                    npts += 1
+            break
+    contained = False
+    if npts <= 1:
+        contained = (ai_ * d * d < di) or (aj_ * d * d < dj)
+    for m in range(npts):
+        x, y = pts[m, 0], pts[m, 1]
+        pts[m, 0], pts[m, 1] = xi + scale * (x * ca - y * sa), yi + scale * (x * sa + y * ca)
+    return npts, contained
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Contact geometry (edem.geometry.pair_geometry, wall_geometry)
+
+@njit(cache=True)
+def _support(a, b, c, s, ux, uy):
+    """S(u) of an ellipse with axes (c, s), (−s, c) (edem.shapes.support)."""
+    px, py = ux * c + uy * s, ux * -s + uy * c
+    return math.sqrt((a * px) ** 2 + (b * py) ** 2)
+
+
+@njit(cache=True)
+def _overlap(nx, ny, xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj):
+    s_i = _support(ai, bi, ci, si, nx, ny)
+    s_j = _support(aj, bj, cj, sj, -nx, -ny)
+    return s_i + s_j - ((xj - xi) * nx + (yj - yi) * ny), s_i
+
+
+@njit(cache=True)
+def _centre_line(xi, yi, xj, yj, scale, align_tol):
+    dx, dy = xj - xi, yj - yi
+    dist = math.hypot(dx, dy)
+    if dist <= align_tol * scale:
+        return 1.0, 0.0
+    return dx / dist, dy / dist
+
+
+@njit(cache=True)
+def _circles(xi, yi, ri, xj, yj, rj, align_tol):
+    scale = max(ri, rj)
+    dist = math.hypot(xj - xi, yj - yi)
+    if dist > ri + rj:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    nx, ny = _centre_line(xi, yi, xj, yj, scale, align_tol)
+    depth = max(ri + rj - ((xj - xi) * nx + (yj - yi) * ny), 0.0)
+    if dist == ri + rj:
+        return True, nx, ny, xi + ri * nx, yi + ri * ny, 0.0
+    if dist > abs(ri - rj):
+        s = dist * dist + ri * ri - rj * rj
+        return True, nx, ny, xi + nx * s / (2.0 * dist), yi + ny * s / (2.0 * dist), depth
+    return True, nx, ny, xi + nx * (ri - 0.5 * depth), yi + ny * (ri - 0.5 * depth), depth
+
+
+@njit(cache=True)
+def _separated(dx, dy, dist, ci, si, ai, bi, cj, sj, aj, bj, gap):
+    """True when the centre line or an axis of either ellipse separates them by more than ``gap``."""
+    if dist > 0.0:
+        ux, uy = dx / dist, dy / dist
+        if _support(ai, bi, ci, si, ux, uy) + _support(aj, bj, cj, sj, ux, uy) + gap < dist:
+            return True
+    for c, s, a, b, c2, s2, a2, b2 in ((ci, si, ai, bi, cj, sj, aj, bj), (cj, sj, aj, bj, ci, si, ai, bi)):
+        if a + _support(a2, b2, c2, s2, c, s) + gap < abs(dx * c + dy * s):
+            return True
+        if b + _support(a2, b2, c2, s2, -s, c) + gap < abs(-dx * s + dy * c):
+            return True
+    return False
+
+
+@njit(cache=True)
+def pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts):
+    """(found, nx, ny, px, py, depth) of two ellipses as :func:`edem.geometry.pair_geometry`
+    (``found`` False where it returns None); angles given by their cos and sin."""
+    if ai == bi and aj == bj:
+        return _circles(xi, yi, ai, xj, yj, aj, tol[T_ALIGN])
+    dx, dy = xj - xi, yj - yi
+    scale = max(max(ai, bi), max(aj, bj))
+    if _separated(dx, dy, math.hypot(dx, dy), ci, si, ai, bi, cj, sj, aj, bj, SEPARATION_TOL * scale):
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    npts, contained = seed_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts)
+    if npts == 0 and not contained:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    if contained or npts >= 3:
+        nx, ny = _centre_line(xi, yi, xj, yj, scale, tol[T_ALIGN])
+        depth, s_i = _overlap(nx, ny, xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj)
+        depth = max(depth, 0.0)
+        return True, nx, ny, xi + nx * (s_i - 0.5 * depth), yi + ny * (s_i - 0.5 * depth), depth
+    if npts == 1:  # touching: the outward normal of ellipse i there
+        rx, ry = pts[0, 0] - xi, pts[0, 1] - yi
+        u, v = (rx * ci + ry * si) / (ai * ai), (-rx * si + ry * ci) / (bi * bi)
+        gx, gy = u * ci - v * si, u * si + v * ci
+        g = math.hypot(gx, gy)
+        return True, gx / g, gy / g, pts[0, 0], pts[0, 1], 0.0
+    tx, ty = pts[1, 0] - pts[0, 0], pts[1, 1] - pts[0, 1]
+    length = math.hypot(tx, ty)
+    nx, ny = -ty / length, tx / length
+    along = dx * nx + dy * ny
+    if abs(along) <= tol[T_ALIGN] * scale:
+        offset = (pts[0, 0] - xi) * nx + (pts[0, 1] - yi) * ny
+        cap = _support(ai, bi, ci, si, nx, ny) - offset
+        cap_opposite = _support(ai, bi, ci, si, -nx, -ny) + offset
+        if cap > cap_opposite:
+            nx, ny = -nx, -ny
+    elif along < 0.0:
+        nx, ny = -nx, -ny
+    depth, _ = _overlap(nx, ny, xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj)
+    return True, nx, ny, 0.5 * (pts[0, 0] + pts[1, 0]), 0.5 * (pts[0, 1] + pts[1, 1]), max(depth, 0.0)
+
+
+@njit(cache=True)
+def wall_contacts(code, a, b, x, y, c, s, wx, wy, nx, ny, out):
+    """Contacts of a body with a wall as :func:`edem.geometry.wall_geometry` (``(nx, ny)`` unit, angle
+    given by its cos and sin): rows (feature, px, py, depth) into ``out``; return how many."""
+    count = 0
+    for f in range(4 if code == RECTANGLE else 1):
+        if code == RECTANGLE:
+            sx, sy = (1.0, -1.0, -1.0, 1.0)[f], (1.0, 1.0, -1.0, -1.0)[f]
+            px, py = x + (sx * a * c + sy * b * -s), y + (sx * a * s + sy * b * c)
+        else:
+            ux, uy = -nx * c + -ny * s, -nx * -s + -ny * c
+            h = math.sqrt((a * ux) ** 2 + (b * uy) ** 2)
+            ka, kb = a * a * ux / h, b * b * uy / h
+            px, py = x + (ka * c + kb * -s), y + (ka * s + kb * c)
+        depth = -((px - wx) * nx + (py - wy) * ny)
+        if depth > 0.0:
+            out[count, 0], out[count, 1], out[count, 2], out[count, 3] = f, px, py, depth
+            count += 1
+    return count
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Forces (edem.forces, edem.simulate.ContactForces._apply) and the time loop
+
+@njit(cache=True)
+def _apply(i, j, nx, ny, px, py, depth, xi0, xi1, mu, pos, vel, omega, mass, inertia, par, force, torque):
+    """Add one contact's force (on j along +n, on i along −n; j < 0 a wall); return the new ξ."""
+    k, kt, zeta, dt = par[P_K], par[P_KT], par[P_ZETA], par[P_DT]
+    rix, riy = px - pos[i, 0], py - pos[i, 1]
+    vix, viy = vel[i, 0] + omega[i] * -riy, vel[i, 1] + omega[i] * rix
+    inv_mass = 1.0 / mass[i]
+    arms = (rix * ny - riy * nx) ** 2 / inertia[i]
+    rjx = rjy = vjx = vjy = 0.0
+    if j >= 0:
+        rjx, rjy = px - pos[j, 0], py - pos[j, 1]
+        vjx, vjy = vel[j, 0] + omega[j] * -rjy, vel[j, 1] + omega[j] * rjx
+        inv_mass += 1.0 / mass[j]
+        arms += (rjx * ny - rjy * nx) ** 2 / inertia[j]
+    vrx, vry = vjx - vix, vjy - viy
+    vn = vrx * nx + vry * ny
+    m_eff = 1.0 / (inv_mass + (arms if par[P_CONTACT_MASS] != 0.0 else 0.0))
+    fn = max(0.0, k * depth + 2.0 * zeta * math.sqrt(k * m_eff) * -vn)
+    slip_x, slip_y = vrx - vn * nx, vry - vn * ny
+    length = math.hypot(xi0, xi1)
+    along = xi0 * nx + xi1 * ny
+    xi0, xi1 = xi0 - along * nx, xi1 - along * ny
+    turned = math.hypot(xi0, xi1)
+    if turned > 0.0:
+        xi0, xi1 = xi0 * (length / turned), xi1 * (length / turned)
+    xi0, xi1 = xi0 + slip_x * dt, xi1 + slip_y * dt
+    ftx, fty = -kt * xi0, -kt * xi1
+    size = math.hypot(ftx, fty)
+    cap = mu * fn
+    if size > cap:
+        if size > 0.0:
+            ftx, fty = ftx * (cap / size), fty * (cap / size)
+        xi0, xi1 = -ftx / kt, -fty / kt
+    fx, fy = fn * nx + ftx, fn * ny + fty
+    force[i, 0] -= fx
+    force[i, 1] -= fy
+    torque[i] -= rix * fy - riy * fx
+    if j >= 0:
+        force[j, 0] += fx
+        force[j, 1] += fy
+        torque[j] += rjx * fy - rjy * fx
+    return xi0, xi1
+
+
+@njit(cache=True)
+def _store(key, nx, ny, px, py, depth, mu, i, j, pos, vel, omega, mass, inertia, par, force, torque,
+           ckey, cxi, cdepth, old_side, n_old, new_side, nc, old):
+    """Apply a contact with the ξ its key had in the previous list, store it at ``nc``; return the new
+    read position in the previous list."""
+    while old < n_old and ckey[old_side, old] < key:
+        old += 1
+    xi0 = xi1 = 0.0
+    if old < n_old and ckey[old_side, old] == key:
+        xi0, xi1 = cxi[old_side, old, 0], cxi[old_side, old, 1]
+    xi0, xi1 = _apply(i, j, nx, ny, px, py, depth, xi0, xi1, mu, pos, vel, omega, mass, inertia, par,
+                      force, torque)
+    ckey[new_side, nc] = key
+    cxi[new_side, nc, 0], cxi[new_side, nc, 1] = xi0, xi1
+    cdepth[new_side, nc] = depth
+    return old
+
+
+@njit(cache=True)
+def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point, wall_normal,
+                   wall_mu, par, tol, force, torque, pair_start, pair_j, wall_start, wall_idx, ckey, cxi,
+                   cdepth, trig, work, pts, meta):
+    """Forces and torques at the current positions with the current velocities (gravity included); the
+    new contact list goes to the other side of ``ckey``/``cxi``/``cdepth``, which ``meta`` then names."""
+    n, n_walls = pos.shape[0], wall_point.shape[0]
+    stride = 4 * n_walls + n
+    old_side, n_old = meta[M_SIDE], meta[M_CONTACTS]
+    new_side = 1 - old_side
+    for i in range(n):
+        force[i, 0], force[i, 1] = mass[i] * par[P_GX], mass[i] * par[P_GY]
+        torque[i] = 0.0
+        trig[i, 0], trig[i, 1] = math.cos(angle[i]), math.sin(angle[i])
+    nc = old = 0
+    hits = pts[4:8]  # rows (feature, px, py, depth)
+    for i in range(n):
+        xi, yi, ci, si = pos[i, 0], pos[i, 1], trig[i, 0], trig[i, 1]
+        for wk in range(wall_start[i], wall_start[i + 1]):
+            w = wall_idx[wk]
+            for h in range(wall_contacts(code[i], a[i], b[i], xi, yi, ci, si, wall_point[w, 0],
+                                         wall_point[w, 1], wall_normal[w, 0], wall_normal[w, 1], hits)):
+                key = i * stride + 4 * w + int(hits[h, 0])
+                old = _store(key, -wall_normal[w, 0], -wall_normal[w, 1], hits[h, 1], hits[h, 2], hits[h, 3],
+                             wall_mu[w], i, -1, pos, vel, omega, mass, inertia, par, force, torque, ckey, cxi,
+                             cdepth, old_side, n_old, new_side, nc, old)
+                nc += 1
+        for pk in range(pair_start[i], pair_start[i + 1]):
+            j = pair_j[pk]
+            dx, dy = pos[j, 0] - xi, pos[j, 1] - yi
+            reach = radius[i] + radius[j]
+            if dx * dx + dy * dy > reach * reach:
+                continue
+            found, nx, ny, px, py, depth = pair_contact(xi, yi, ci, si, a[i], b[i], pos[j, 0], pos[j, 1],
+                                                        trig[j, 0], trig[j, 1], a[j], b[j], tol, work, pts)
+            if not found or depth <= 0.0:
+                continue
+            old = _store(i * stride + 4 * n_walls + j, nx, ny, px, py, depth, par[P_MU], i, j, pos, vel,
+                         omega, mass, inertia, par, force, torque, ckey, cxi, cdepth, old_side, n_old,
+                         new_side, nc, old)
+            nc += 1
+    meta[M_SIDE], meta[M_PREVIOUS], meta[M_CONTACTS] = new_side, n_old, nc
+
+
+@njit(cache=True)
+def _episode(key, n, n_walls):
+    """The episode of a contact key, feature dropped: ``i·(n_walls + n) + (w | n_walls + j)``."""
+    stride = 4 * n_walls + n
+    i, p = key // stride, key % stride
+    return i * (n_walls + n) + (p // 4 if p < 4 * n_walls else p - 3 * n_walls)
+
+
+@njit(cache=True)
+def _next_episode(ckey, side, count, pos, n, n_walls):
+    """(episode at ``pos``, position of the next different episode); episode −1 past the end."""
+    if pos >= count:
+        return -1, pos
+    e = _episode(ckey[side, pos], n, n_walls)
+    pos += 1
+    while pos < count and _episode(ckey[side, pos], n, n_walls) == e:
+        pos += 1
+    return e, pos
+
+
+@njit(cache=True)
+def episode_changes(ckey, n, n_walls, events, meta) -> bool:
+    """Episodes started and ended between the previous list (empty until one was reported) and the
+    current one, into ``events[0, :started]`` and ``events[1, :ended]``; True if any."""
+    new, n_new = meta[M_SIDE], meta[M_CONTACTS]
+    old, n_old = 1 - new, (meta[M_PREVIOUS] if meta[M_REPORTED] else 0)
+    started = ended = 0
+    e_new, p_new = _next_episode(ckey, new, n_new, 0, n, n_walls)
+    e_old, p_old = _next_episode(ckey, old, n_old, 0, n, n_walls)
+    while e_new >= 0 or e_old >= 0:
+        if e_old < 0 or (0 <= e_new < e_old):
+            events[0, started] = e_new
+            started += 1
+            e_new, p_new = _next_episode(ckey, new, n_new, p_new, n, n_walls)
+        elif e_new < 0 or e_old < e_new:
+            events[1, ended] = e_old
+            ended += 1
+            e_old, p_old = _next_episode(ckey, old, n_old, p_old, n, n_walls)
+        else:
+            e_new, p_new = _next_episode(ckey, new, n_new, p_new, n, n_walls)
+            e_old, p_old = _next_episode(ckey, old, n_old, p_old, n, n_walls)
+    meta[M_STARTED], meta[M_ENDED], meta[M_REPORTED] = started, ended, 1
+    return started + ended > 0
+
+
+@njit(cache=True)
+def elastic_energy(ckey, cxi, cdepth, par, meta) -> float:
+    """Energy in the normal and tangential springs of the current contacts (J per metre)."""
+    side, total = meta[M_SIDE], 0.0
+    for m in range(meta[M_CONTACTS]):
+        total += (0.5 * par[P_K] * cdepth[side, m] ** 2
+                  + 0.5 * par[P_KT] * (cxi[side, m, 0] ** 2 + cxi[side, m, 1] ** 2))
+    return total
+
+
+@njit(cache=True)
+def rebuild(pos, radius, wall_point, wall_normal, par, ref, pair_start, pair_j, wall_start, wall_idx,
+            capacity, meta) -> bool:
+    """Rebuild the neighbour lists at ``pos``; False (and the sizes needed in ``meta``) if an array or the
+    contact ``capacity`` is too short."""
+    skin = par[P_SKIN]
+    n_pairs = build_pairs(pos, radius, skin, pair_start, pair_j)
+    n_walls = build_walls(pos, radius, skin, wall_point, wall_normal, wall_start, wall_idx)
+    if n_pairs < 0 or n_walls < 0 or abs(n_pairs) + 4 * abs(n_walls) > capacity:
+        meta[M_NEED_PAIRS], meta[M_NEED_WALLS] = abs(n_pairs), abs(n_walls)
+        return False
+    ref[:, :] = pos
+    meta[M_BUILDS] += 1
+    return True
+
+
+@njit(cache=True)
+def advance(steps, record, pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point,
+            wall_normal, wall_mu, par, tol, force, torque, ref, pair_start, pair_j, wall_start, wall_idx,
+            ckey, cxi, cdepth, events, vel_prev, scratch, trig, work, pts, meta) -> int:
+    """Run up to ``steps`` velocity-Verlet steps (``force``, ``torque`` hold the last step's); return how
+    many were done. Stops early (status ``EVENT``) after a step whose episodes changed when ``record``
+    (the velocities before that step then in ``vel_prev``), or before a step (status ``GROW``) when the
+    neighbour arrays must grow."""
+    n = pos.shape[0]
+    dt = par[P_DT]
+    half = 0.5 * dt
+    limit = 0.25 * par[P_SKIN] ** 2
+    for step in range(steps):
+        far = False
+        for i in range(n):  # where the drift will take each body (same arithmetic as below)
+            scratch[i, 0] = pos[i, 0] + dt * (vel[i, 0] + half * force[i, 0] / mass[i])
+            scratch[i, 1] = pos[i, 1] + dt * (vel[i, 1] + half * force[i, 1] / mass[i])
+            dx, dy = scratch[i, 0] - ref[i, 0], scratch[i, 1] - ref[i, 1]
+            far = far or dx * dx + dy * dy > limit
+        if far and not rebuild(scratch, radius, wall_point, wall_normal, par, ref, pair_start, pair_j,
+                               wall_start, wall_idx, ckey.shape[1], meta):
+            meta[M_STATUS] = GROW
+            return step
+        for i in range(n):
+            if record:
+                vel_prev[i, 0], vel_prev[i, 1], vel_prev[i, 2] = vel[i, 0], vel[i, 1], omega[i]
+            vel[i, 0] += half * force[i, 0] / mass[i]
+            vel[i, 1] += half * force[i, 1] / mass[i]
+            omega[i] += half * torque[i] / inertia[i]
+            pos[i, 0] += dt * vel[i, 0]
+            pos[i, 1] += dt * vel[i, 1]
+            angle[i] += dt * omega[i]
+        contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point, wall_normal,
+                       wall_mu, par, tol, force, torque, pair_start, pair_j, wall_start, wall_idx, ckey, cxi,
+                       cdepth, trig, work, pts, meta)
+        for i in range(n):
+            vel[i, 0] += half * force[i, 0] / mass[i]
+            vel[i, 1] += half * force[i, 1] / mass[i]
+            omega[i] += half * torque[i] / inertia[i]
+        if record and episode_changes(ckey, n, wall_point.shape[0], events, meta):
+            meta[M_STATUS] = EVENT
+            return step + 1
+    meta[M_STATUS] = DONE
+    return steps

@@ -1,0 +1,178 @@
+"""Neighbour search linear in N: a cell list with a Verlet skin, walls included.
+
+Candidates are built from the bounding circles inflated by the skin ``s``: a pair (i < j) is a candidate
+when ``|c_i − c_j| <= r_i + r_j + s`` and wall w is a candidate of body i when the centre's signed distance
+to the wall line is at most ``r_i + s``. While no body has moved more than ``s/2`` since the build, every
+pair whose bounding circles overlap (and every wall a body can touch) is among the candidates, so the
+lists are rebuilt only when some body has moved farther (rotation never matters: a bounding circle is
+centred on the centroid).
+
+The build bins the centres in square cells of side ``2 r_max + s`` (enlarged when the bodies are spread so
+thinly that the grid would hold more than ``4N + 16`` cells, which keeps memory linear) and scans the 3 × 3
+cells around each body. Candidates are stored per body i in compressed rows (``pair_start[i]`` to
+``pair_start[i + 1]`` in ``pair_j``, j > i ascending; likewise ``wall_start``/``wall_idx``, walls ascending),
+the order in which the reference path visits them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+SKIN_FRACTION = 0.25
+"""Default skin as a fraction of the median bounding radius."""
+_MARGIN = 1.0 + 1e-12
+"""Relative slack on the candidate cut-off, so that rounding never drops a pair on the boundary."""
+
+
+@njit(cache=True)
+def moved_too_far(pos, ref, skin) -> bool:
+    """True when some body is more than ``skin/2`` from where it was at the last build."""
+    limit = 0.25 * skin * skin
+    for i in range(pos.shape[0]):
+        dx, dy = pos[i, 0] - ref[i, 0], pos[i, 1] - ref[i, 1]
+        if dx * dx + dy * dy > limit:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _cells(pos, cell, n_cells_max):
+    """Bin the centres: (cell side, nx, order of bodies by cell, start of each cell in that order)."""
+    n = pos.shape[0]
+    x0, y0 = pos[:, 0].min(), pos[:, 1].min()
+    width, height = pos[:, 0].max() - x0, pos[:, 1].max() - y0
+    nx, ny = int(width / cell) + 1, int(height / cell) + 1
+    if nx * ny > n_cells_max:
+        cell *= math.sqrt(nx * ny / n_cells_max)
+        nx, ny = int(width / cell) + 1, int(height / cell) + 1
+    index = np.empty(n, dtype=np.int64)
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    for i in range(n):
+        cx = min(int((pos[i, 0] - x0) / cell), nx - 1)
+        cy = min(int((pos[i, 1] - y0) / cell), ny - 1)
+        index[i] = cx + nx * cy
+        start[index[i] + 1] += 1
+    for k in range(nx * ny):
+        start[k + 1] += start[k]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        order[fill[index[i]]] = i
+        fill[index[i]] += 1
+    return nx, ny, index, order, start
+
+
+@njit(cache=True)
+def build_pairs(pos, radius, skin, pair_start, pair_j) -> int:
+    """Fill the candidate pairs; return their number, or minus it when ``pair_j`` is too short (nothing
+    beyond its length is written, ``pair_start`` is then incomplete)."""
+    n = pos.shape[0]
+    pair_start[0] = 0
+    if n < 2:
+        pair_start[1:] = 0
+        return 0
+    cell = 2.0 * radius.max() + skin
+    nx, ny, index, order, start = _cells(pos, cell, 4 * n + 16)
+    cap = pair_j.shape[0]
+    count = 0
+    for i in range(n):
+        first = count
+        cx, cy = index[i] % nx, index[i] // nx
+        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                k = gx + nx * gy
+                for m in range(start[k], start[k + 1]):
+                    j = order[m]
+                    if j <= i:
+                        continue
+                    dx, dy = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1]
+                    reach = (radius[i] + radius[j] + skin) * _MARGIN
+                    if dx * dx + dy * dy <= reach * reach:
+                        if count < cap:
+                            pair_j[count] = j
+                        count += 1
+        if count <= cap:  # insertion sort of this body's partners (a handful)
+            for p in range(first + 1, count):
+                j = pair_j[p]
+                q = p - 1
+                while q >= first and pair_j[q] > j:
+                    pair_j[q + 1] = pair_j[q]
+                    q -= 1
+                pair_j[q + 1] = j
+        pair_start[i + 1] = count
+    return count if count <= cap else -count
+
+
+@njit(cache=True)
+def build_walls(pos, radius, skin, wall_point, wall_normal, wall_start, wall_idx) -> int:
+    """Fill each body's candidate walls (``wall_normal`` unit); return their number, or minus it when
+    ``wall_idx`` is too short."""
+    cap = wall_idx.shape[0]
+    count = 0
+    wall_start[0] = 0
+    for i in range(pos.shape[0]):
+        for w in range(wall_point.shape[0]):
+            dist = ((pos[i, 0] - wall_point[w, 0]) * wall_normal[w, 0]
+                    + (pos[i, 1] - wall_point[w, 1]) * wall_normal[w, 1])
+            if dist <= (radius[i] + skin) * _MARGIN:
+                if count < cap:
+                    wall_idx[count] = w
+                count += 1
+        wall_start[i + 1] = count
+    return count if count <= cap else -count
+
+
+class VerletLists:
+    """Candidate pairs and walls of a set of bodies, with their arrays and the positions of the last build.
+
+    ``radius`` are the bounding radii; ``walls`` a pair (points (w, 2), unit normals (w, 2)).
+    """
+
+    def __init__(self, radius: np.ndarray, walls: tuple[np.ndarray, np.ndarray], skin: float | None = None):
+        self.radius = np.ascontiguousarray(radius, dtype=float)
+        self.wall_point, self.wall_normal = (np.ascontiguousarray(w, dtype=float).reshape(-1, 2) for w in walls)
+        n = len(self.radius)
+        self.skin = float(SKIN_FRACTION * np.median(self.radius)) if skin is None else float(skin)
+        self.ref = np.full((n, 2), np.inf)
+        self.pair_start = np.zeros(n + 1, dtype=np.int64)
+        self.wall_start = np.zeros(n + 1, dtype=np.int64)
+        self.pair_j = np.zeros(4 * n + 16, dtype=np.int64)
+        self.wall_idx = np.zeros(n + 16, dtype=np.int64)
+
+    def build(self, pos: np.ndarray) -> None:
+        """Rebuild both lists at ``pos``, growing the arrays as needed."""
+        while (got := build_pairs(pos, self.radius, self.skin, self.pair_start, self.pair_j)) < 0:
+            self.grow(-got, 0)
+        while (got := build_walls(pos, self.radius, self.skin, self.wall_point, self.wall_normal,
+                                  self.wall_start, self.wall_idx)) < 0:
+            self.grow(0, -got)
+        self.ref[:] = pos
+
+    def grow(self, pairs: int, walls: int) -> None:
+        """Make room for at least ``pairs`` candidate pairs and ``walls`` candidate walls (and half again)."""
+        if pairs > len(self.pair_j):
+            self.pair_j = np.zeros(pairs + pairs // 2, dtype=np.int64)
+        if walls > len(self.wall_idx):
+            self.wall_idx = np.zeros(walls + walls // 2, dtype=np.int64)
+
+    def update(self, pos: np.ndarray) -> bool:
+        """Rebuild if some body moved more than skin/2 since the last build; True if it did."""
+        if moved_too_far(pos, self.ref, self.skin):
+            self.build(pos)
+            return True
+        return False
+
+    def pairs(self) -> np.ndarray:
+        """(m, 2) candidate pairs (i < j), sorted."""
+        counts = np.diff(self.pair_start)
+        i = np.repeat(np.arange(len(counts)), counts)
+        return np.column_stack([i, self.pair_j[:self.pair_start[-1]]])
+
+    def walls(self) -> np.ndarray:
+        """(m, 2) candidate (body, wall), sorted."""
+        counts = np.diff(self.wall_start)
+        i = np.repeat(np.arange(len(counts)), counts)
+        return np.column_stack([i, self.wall_idx[:self.wall_start[-1]]])

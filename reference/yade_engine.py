@@ -1,0 +1,238 @@
+"""YADE as a reference engine: "yade-circle" and "yade-clump:n", spheres held in the x-y plane.
+
+* ``run_circle``: every body is one sphere, a circle as itself and an ellipse or a rectangle as the circle of
+  equal area (radius √(ab), √(4ab/π)): the shape-blind baseline.
+* ``run_clump``: a circle is one sphere; an ellipse a clump of n inscribed spheres, centres evenly on
+  [−c, c] along the major axis with c = (a² − b²)/a and radii b·√(1 − x²/(a² − b²)); a rectangle a clump of
+  equal spheres of radius r = min(L/n, S) (L, S the half-long and half-short sides), n columns along the long
+  side and ⌈S/r⌉ rows, centres evenly on [−(L − r), L − r] × [−(S − r), S − r] (so the clump touches all four
+  sides; rows overlap rather than leave gaps).
+
+YADE runs in Debian's own python3 with its yade-double/py on ``sys.path`` (never the ``yade`` launcher, which
+opens network servers), in a subprocess with OMP_NUM_THREADS=1: :mod:`reference.yade_worker` reads the case
+as JSON and writes its results as JSON in a temporary folder. Masses and moments of inertia are the true 2D
+body's (``own_mass=True`` keeps YADE's); kn, ks are the case's, cs = 0, and each contact's cn = 2ζ√(kn m*)
+is sized from the translational masses, ζ = ``damping_ratio(e)``. docs/engines/yade.md maps every field.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from edem.case import OVERLAP_TOLERANCE, bounding_circle_pairs
+from edem.engines import engine_label
+from edem.errors import EngineFailure, EngineMissing, EngineRefusal, SimulationBlowUp
+from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
+from edem.restitution import damping_ratio
+from edem.shapes import CIRCLE, ELLIPSE
+from edem.timestep import default_dt
+
+from .yade_worker import EXIT_NO_YADE
+
+DEBIAN_PYTHON = "/usr/bin/python3"
+YADE_PY = "/usr/lib/x86_64-linux-gnu/yade-double/py"
+INSTALL = "apt-get update && apt-get install -y yade (as root)"
+WORKER = Path(__file__).with_name("yade_worker.py")
+DEFAULT_TIMEOUT = 900.0
+"""Seconds a run may take before it is killed and reported as an EngineFailure."""
+ERROR_LINES = 12
+"""Last lines of YADE's stderr carried in an EngineFailure."""
+
+
+def circle_spheres(body) -> list[tuple[float, float, float]]:
+    """The body as one sphere (u, v, r) in its body frame: its circle of equal area."""
+    return [(0.0, 0.0, math.sqrt(body.shape.area / math.pi))]
+
+
+def ellipse_spheres(a: float, b: float, n: int) -> list[tuple[float, float, float]]:
+    """n inscribed spheres (u, v, r) of an ellipse in its body frame, along its major axis."""
+    big, small = max(a, b), min(a, b)
+    if n == 1 or big == small:
+        spheres = [(0.0, 0.0, small)]
+    else:
+        c = (big * big - small * small) / big
+        xs = [-c + 2.0 * c * i / (n - 1) for i in range(n)]
+        focal = big * big - small * small
+        spheres = [(x, 0.0, small * math.sqrt(max(0.0, 1.0 - x * x / focal))) for x in xs]
+    return spheres if a >= b else [(0.0, u, r) for u, _, r in spheres]
+
+
+def rectangle_spheres(a: float, b: float, n: int) -> list[tuple[float, float, float]]:
+    """A grid of equal spheres (u, v, r) filling a 2a × 2b rectangle, n columns along its long side."""
+    big, small = max(a, b), min(a, b)
+    r = min(big / n, small)
+    rows = max(1, math.ceil(small / r - 1e-9))
+
+    def centres(half: float, count: int) -> list[float]:
+        reach = half - r
+        return [0.0] if count == 1 else [-reach + 2.0 * reach * i / (count - 1) for i in range(count)]
+
+    grid = [(x, y, r) for x in centres(big, n) for y in centres(small, rows)]
+    return grid if a >= b else [(y, x, r) for x, y, r in grid]
+
+
+def clump_spheres(body, n: int) -> list[tuple[float, float, float]]:
+    s = body.shape
+    if s.code == CIRCLE:
+        return [(0.0, 0.0, s.a)]
+    if s.code == ELLIPSE:
+        return ellipse_spheres(s.a, s.b, n)
+    return rectangle_spheres(s.a, s.b, n)
+
+
+def wall_arguments(k: int, wall) -> dict:
+    """``utils.wall`` position, axis and sense for an axis-aligned case wall; EngineRefusal for any other."""
+    nx, ny = wall.normal
+    for axis, (along, across) in enumerate(((nx, ny), (ny, nx))):
+        if abs(across) < 1e-12 and abs(abs(along) - 1.0) < 1e-12:
+            return {"position": list(wall.point), "axis": axis, "sense": 1 if along > 0 else -1}
+    raise EngineRefusal(f"wall {k} (point {wall.point}, normal {wall.normal}) is not axis-aligned: YADE's "
+                        "utils.wall is a plane normal to x, y or z (give it the normal (±1, 0) or (0, ±1))")
+
+
+def check_overlaps(case, spheres: list[list[tuple[float, float, float]]]) -> None:
+    """EngineRefusal if a body's spheres start deeper in a wall or in another body's than the case allows."""
+    placed = []
+    for body, group in zip(case.bodies, spheres, strict=True):
+        c, s = math.cos(body.angle), math.sin(body.angle)
+        x, y = body.position
+        placed.append([(x + c * u - s * v, y + s * u + c * v, r) for u, v, r in group])
+    for k, body in enumerate(case.bodies):
+        tol = OVERLAP_TOLERANCE * min(body.shape.a, body.shape.b)
+        for w, wall in enumerate(case.walls):
+            depth = max(r - ((x - wall.point[0]) * wall.normal[0] + (y - wall.point[1]) * wall.normal[1])
+                        for x, y, r in placed[k])
+            if depth > tol:
+                raise EngineRefusal(f"body {k}'s spheres start {depth:.3g} m inside wall {w} (the core's "
+                                    f"{body.shape.kind} does not; tolerance {tol:.3g} m)")
+    for i, j in bounding_circle_pairs(case.bodies):
+        si, sj = case.bodies[i].shape, case.bodies[j].shape
+        tol = OVERLAP_TOLERANCE * min(si.a, si.b, sj.a, sj.b)
+        depth = max(ri + rj - math.hypot(xi - xj, yi - yj)
+                    for xi, yi, ri in placed[i] for xj, yj, rj in placed[j])
+        if depth > tol:
+            raise EngineRefusal(f"the spheres of bodies {i} and {j} start overlapping by {depth:.3g} m "
+                                f"(tolerance {tol:.3g} m)")
+
+
+def run_circle(case, **options) -> RunResult:
+    """Run ``case`` in YADE with every body as one sphere (its equal-area circle); see :func:`run_yade`."""
+    return run_yade(case, "yade-circle", None, [circle_spheres(b) for b in case.bodies], **options)
+
+
+def run_clump(case, resolution: int = 9, **options) -> RunResult:
+    """Run ``case`` in YADE with each ellipse or rectangle as a clump driven by ``resolution``."""
+    if resolution < 1:
+        raise EngineRefusal(f"yade-clump: the resolution must be a positive sphere count, got {resolution}")
+    spheres = [clump_spheres(b, resolution) for b in case.bodies]
+    return run_yade(case, "yade-clump", resolution, spheres, **options)
+
+
+def run_yade(case, name: str, resolution: int | None, spheres, *, own_mass: bool = False,
+             timeout: float = DEFAULT_TIMEOUT, python: str = DEBIAN_PYTHON, yade_py: str = YADE_PY,
+             extra_engine: str | None = None) -> RunResult:
+    """Run ``case`` in YADE with ``spheres[k]`` (u, v, r in the body frame) standing for body k.
+
+    ``own_mass`` keeps YADE's own sphere or clump mass and inertia instead of the 2D body's; ``timeout`` (s)
+    bounds the run; ``python`` and ``yade_py`` locate Debian's interpreter and YADE's Python package;
+    ``extra_engine`` (testing hook) names a YADE class the worker appends to ``O.engines``.
+    """
+    label = engine_label(name, resolution)
+    walls = [wall_arguments(k, w) for k, w in enumerate(case.walls)]
+    check_overlaps(case, spheres)
+    if not Path(python).is_file() or not Path(yade_py).is_dir():
+        raise EngineMissing(f"YADE is not installed ({python} or {yade_py} is missing): {INSTALL}")
+    dt = case.dt if case.dt is not None else default_dt(case)
+    steps = max(1, math.ceil(case.duration / dt - 1e-9))
+    zeta = damping_ratio(case.contact.restitution)
+    spec = {
+        "dt": dt, "steps": steps, "sample_interval": case.sample_interval, "gravity": list(case.gravity),
+        "own_mass": own_mass, "extra_engine": extra_engine,
+        "contact": {"kn": case.contact.stiffness, "ks": case.contact.tangential_stiffness, "zeta": zeta,
+                    "friction": case.contact.friction},
+        "walls": [dict(w, friction=case.wall_friction(k)) for k, w in enumerate(walls)],
+        "bodies": [{"spheres": group, "mass": b.mass, "inertia": b.inertia, "density": b.density,
+                    "position": list(b.position), "angle": b.angle, "velocity": list(b.velocity),
+                    "spin": b.spin} for b, group in zip(case.bodies, spheres, strict=True)],
+    }
+    start = time.perf_counter()
+    out = _run_worker(case, label, spec, python, yade_py, timeout)
+    wall_time = time.perf_counter() - start
+    return _result(case, label, resolution, spec, out, wall_time)
+
+
+def _run_worker(case, label: str, spec: dict, python: str, yade_py: str, timeout: float) -> dict:
+    """Run the worker on ``spec`` in a temporary folder and return its JSON output."""
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    with tempfile.TemporaryDirectory(prefix="edem-yade-") as tmp:
+        spec_path, out_path = Path(tmp) / "case.json", Path(tmp) / "result.json"
+        spec_path.write_text(json.dumps(spec))
+        try:
+            command = [python, "-I", str(WORKER), str(spec_path), str(out_path), yade_py]
+            proc = subprocess.run(command, cwd=tmp, env=env, capture_output=True, text=True, timeout=timeout,
+                                  check=False)
+        except subprocess.TimeoutExpired:
+            raise EngineFailure(f"{label} on {case.name}: YADE did not finish within {timeout:g} s and was "
+                                "stopped (pass a larger timeout=)") from None
+        except OSError as exc:
+            raise EngineMissing(f"cannot start {python} ({exc}): {INSTALL}") from None
+        tail = "\n".join([line for line in proc.stderr.splitlines() if line.strip()][-ERROR_LINES:])
+        if proc.returncode == EXIT_NO_YADE:
+            raise EngineMissing(f"YADE cannot be imported by {python}: {tail}\nInstall it: {INSTALL}")
+        if proc.returncode != 0:
+            how = (f"was killed by {signal.Signals(-proc.returncode).name}" if proc.returncode < 0
+                   else f"failed (exit status {proc.returncode})")
+            raise EngineFailure(f"{label} on {case.name}: YADE {how}:\n{tail}")
+        return json.loads(out_path.read_text())
+
+
+def _result(case, label: str, resolution: int | None, spec: dict, out: dict, wall_time: float) -> RunResult:
+    n = len(case.bodies)
+    traj = TrajectoryRecorder(n, case.sample_interval)
+    for t, states in out["samples"]:
+        traj.record(t, np.array(states, dtype=float))
+    final = np.array(out["final"], dtype=float)
+    trajectory = traj.finish(out["time"], final)
+    if not (np.all(np.isfinite(final)) and all(np.all(np.isfinite(v)) for v in trajectory.values())):
+        raise SimulationBlowUp(f"{label} on {case.name}: YADE produced non-finite positions or velocities")
+    impacts = ImpactRecorder(np.array(out["initial_velocities"], dtype=float))
+    for t, velocities, contacts in out["events"]:
+        impacts.step(t, np.array(velocities, dtype=float), [(int(b), str(o)) for b, o in contacts])
+    contact = spec["contact"]
+    if resolution is None:
+        model = "each body one sphere: a circle itself, an ellipse or a rectangle its equal-area circle"
+    else:
+        model = (f"a circle one sphere, an ellipse {resolution} inscribed spheres, a rectangle a grid of "
+                 f"spheres {resolution} along its long side (bumpy clumps)")
+    parameters = {
+        "model": model, "resolution": resolution, "yade_version": out["yade_version"],
+        "interpreter": "Debian python3 -I, OMP_NUM_THREADS=1", "O.dt": out["dt"],
+        "dt_source": "case" if case.dt is not None else "default_dt", "steps": out["steps"],
+        "yade_run_s": out["run_s"], "blockedDOFs": "zXY", "integrator": "NewtonIntegrator(damping=0)",
+        "gravity": [*case.gravity, 0.0],
+        "contact_law": "ViscElMat, Ip2_ViscElMat_ViscElMat_ViscElPhys (frictAngle MatchMaker), "
+                       "Law2_ScGeom_ViscElPhys_Basic; new body-body contacts' cn set by the worker",
+        "kn": contact["kn"], "ks": contact["ks"], "cs": 0.0, "zeta": contact["zeta"],
+        "cn": "2ζ√(kn m*), m* = the body's mass on a wall, m_i m_j/(m_i + m_j) between bodies",
+        "cn_pairs": out["cn_pairs"],
+        "damping_mass": f"translational (the case asks {case.contact.damping_mass!r})",
+        "frictionAngle": math.atan(contact["friction"]),
+        "walls": [{"wall": k, "utils.wall": {key: w[key] for key in ("position", "axis", "sense")},
+                   "material": {"kn": 2.0 * contact["kn"], "cn": 0.0, "ks": 2.0 * contact["ks"], "cs": 0.0},
+                   "frictionAngle": math.atan(w["friction"])} for k, w in enumerate(spec["walls"])],
+        "mass_source": "YADE's own (own_mass=True)" if spec["own_mass"] else "the 2D body's (m = ρ·area·1 m)",
+        "bodies": [{"body": k, "shape": b.shape.kind, "spheres": spec["bodies"][k]["spheres"], **held}
+                   for k, (b, held) in enumerate(zip(case.bodies, out["bodies"], strict=True))],
+    }
+    return RunResult(case=case.name, engine=label, engine_version=f"YADE {out['yade_version']}",
+                     dt=out["dt"], steps=out["steps"], wall_time_s=wall_time, trajectory=trajectory,
+                     impacts=impacts.finish(), final=final_states(final), parameters=parameters)

@@ -1,0 +1,239 @@
+"""Runs one case in YADE inside Debian's python3: ``python3 -I yade_worker.py SPEC.json OUT.json YADE_PY``.
+
+Standalone on purpose: Debian's python3 has its own numpy and no edem, so this script imports neither and
+takes everything from the JSON that reference/yade_engine.py writes (bodies as spheres in their body frame,
+the mass and inertia to impose, walls as ``utils.wall`` arguments, kn, ks, ζ and friction). It writes the
+trajectory samples, the contact changes and the final state back as JSON. Exit status: 0 done,
+``EXIT_NO_YADE`` if YADE cannot be imported, 1 on any other error (traceback on stderr).
+
+Contact parameters come from the materials through YADE's series rule (a zero counts as absent): bodies and
+walls carry kn = 2k, ks = 2k_t, cs = 0; a body's cn is 2ζ√(k m) with m its mass and a wall's is 0, so a
+body–wall contact gets k, k_t and 2ζ√(k m) exactly. Friction comes from a MatchMaker: tan φ_w on wall w,
+tan φ between bodies. Between bodies the series cn would be wrong: a PyRunner placed after the
+InteractionLoop sets each new body–body contact's cn to 2ζ√(k m_i m_j/(m_i + m_j)) and replaces that step's
+force with the one the law gives with it. The same PyRunner records which bodies touch and samples states.
+"""
+
+import json
+import math
+import sys
+import time
+
+EXIT_NO_YADE = 3
+CLUMP_DISCRETIZATION = 20
+"""Grid YADE integrates a clump's own mass and inertia on (``own_mass``); else they are imposed (0: a sum)."""
+
+
+class Recorder:
+    """The per-step PyRunner: fixes new body–body contacts, tracks contacts, samples the states."""
+
+    def __init__(self, sim, spec, bodies, body_of, wall_of):
+        self.sim, self.bodies, self.body_of, self.wall_of = sim, bodies, body_of, wall_of
+        self.zeta, self.kn = spec["contact"]["zeta"], spec["contact"]["kn"]
+        self.mass = [b.state.mass for b in bodies]
+        self.cn_pairs = {}
+        self.interval = spec["sample_interval"]
+        self.tol = 1e-12 * max(self.interval, 1.0)
+        self.next_t = 0.0
+        self.samples, self.events = [], []
+        self.pending = ()
+        self.prev_t, self.prev_vel, self.prev_contacts = 0.0, self.velocities(), ()
+        self.ori0_inv = [b.state.ori.inverse() for b in bodies]
+        self.angle0 = [b["angle"] for b in spec["bodies"]]
+        self.turn = [0.0] * len(bodies)
+        self.raw = [0.0] * len(bodies)
+        self.turn_t = [0.0] * len(bodies)
+        self.turn_omega = [v[2] for v in self.prev_vel]
+
+    def dashpot(self, mass):
+        return 2.0 * self.zeta * math.sqrt(self.kn * mass)
+
+    def velocities(self):
+        out = []
+        for b in self.bodies:
+            v, w = b.state.vel, b.state.angVel
+            out.append([v[0], v[1], w[2]])
+        return out
+
+    def angle(self, k, t, omega):
+        """Body k's angle: its start angle plus the rotation about z since the start, unwrapped."""
+        q = self.bodies[k].state.ori * self.ori0_inv[k]
+        raw = 2.0 * math.atan2(q[2], q[3])
+        guess = 0.5 * (omega + self.turn_omega[k]) * (t - self.turn_t[k])
+        self.turn[k] += guess + math.remainder(raw - self.raw[k] - guess, 2.0 * math.pi)
+        self.raw[k], self.turn_t[k], self.turn_omega[k] = raw, t, omega
+        return self.angle0[k] + self.turn[k]
+
+    def states(self, t, vel):
+        out = []
+        for k, b in enumerate(self.bodies):
+            p = b.state.pos
+            out.append([p[0], p[1], self.angle(k, t, vel[k][2])] + vel[k])
+        return out
+
+    def step(self):
+        """Runs after the InteractionLoop: records the step before (its velocities are the current ones)
+        and collects this step's contacts, fixing the new body–body ones."""
+        self.record()
+        touching = set()
+        for inter in self.sim.interactions:  # the real ones
+            id1, id2 = inter.id1, inter.id2
+            if id1 in self.wall_of:
+                touching.add((self.body_of[id2], f"wall:{self.wall_of[id1]}"))
+            elif id2 in self.wall_of:
+                touching.add((self.body_of[id1], f"wall:{self.wall_of[id2]}"))
+            else:
+                i, j = self.body_of[id1], self.body_of[id2]
+                touching.update(((i, f"body:{j}"), (j, f"body:{i}")))
+                if inter.iterMadeReal == self.sim.iter:
+                    self.fix(inter, min(i, j), max(i, j))
+        self.pending = tuple(sorted(touching))
+
+    def record(self):
+        """Store the contacts of the step just done if they changed, and a trajectory sample when due."""
+        t, vel, contacts = self.sim.time, self.velocities(), self.pending
+        if contacts != self.prev_contacts:
+            self.events.append([self.prev_t, self.prev_vel, self.prev_contacts])
+            self.events.append([t, vel, contacts])
+        self.prev_t, self.prev_vel, self.prev_contacts = t, vel, contacts
+        if t >= self.next_t - self.tol:
+            self.samples.append([t, self.states(t, vel)])
+            while self.next_t <= t + self.tol:
+                self.next_t += self.interval
+
+    def fix(self, inter, i, j):
+        """Give a new body–body contact its cn and replace this step's force by the law's with that cn."""
+        mi, mj = self.mass[i], self.mass[j]
+        cn = self.cn_pairs.setdefault(f"{i}-{j}", self.dashpot(mi * mj / (mi + mj)))
+        phys, geom, sim = inter.phys, inter.geom, self.sim
+        s1, s2 = sim.bodies[inter.id1].state, sim.bodies[inter.id2].state
+        n, p = geom.normal, geom.contactPoint
+        c1, c2 = p - s1.pos, p - s2.pos
+        rel = (s1.vel + s1.angVel.cross(c1)) - (s2.vel + s2.angVel.cross(c2))
+        vn = n.dot(rel)
+        fn = max(0.0, phys.kn * geom.penetrationDepth + cn * vn)
+        shear = (rel - vn * n) * (phys.ks * sim.dt)
+        cap = fn * phys.tangensOfFrictionAngle
+        if shear.norm() > cap:
+            shear = shear * (cap / shear.norm())
+        change = fn * n + shear - phys.normalForce - phys.shearForce
+        sim.forces.addF(inter.id1, -change)
+        sim.forces.addF(inter.id2, change)
+        sim.forces.addT(inter.id1, -c1.cross(change))
+        sim.forces.addT(inter.id2, c2.cross(change))
+        phys.cn, phys.Fv, phys.normalForce, phys.shearForce = cn, cn * vn, fn * n, shear
+
+
+def build(spec, wrapper, utils, Vector3, Quaternion):
+    """Materials, walls and bodies of the case in a fresh scene.
+
+    Returns (sim, bodies, body_of, wall_of, friction, info): one YADE body (sphere or clump) per case body,
+    the case body of each member sphere's id, the case wall of each wall's id, the friction MatchMaker's
+    entries and what YADE holds for each body."""
+    sim = wrapper.Omega()
+    sim.reset()
+    contact = spec["contact"]
+    kn, ks, zeta = 2.0 * contact["kn"], 2.0 * contact["ks"], contact["zeta"]
+    body_of, wall_of, bodies, info, wall_mats, friction = {}, {}, [], [], [], []
+    for k, wall in enumerate(spec["walls"]):
+        mat = sim.materials.append(wrapper.ViscElMat(kn=kn, cn=0.0, ks=ks, cs=0.0,
+                                                     frictionAngle=math.atan(wall["friction"])))
+        x, y = wall["position"]
+        wid = sim.bodies.append(utils.wall((x, y, 0.0), axis=wall["axis"], sense=wall["sense"],
+                                           material=mat))
+        wall_of[wid] = k
+        wall_mats.append((mat, math.atan(wall["friction"])))
+    for k, body in enumerate(spec["bodies"]):
+        mat = wrapper.ViscElMat(kn=kn, cn=0.0, ks=ks, cs=0.0, frictionAngle=math.atan(contact["friction"]),
+                                density=body["density"])
+        mat_id = sim.materials.append(mat)
+        friction += [(wall_mat, mat_id, angle) for wall_mat, angle in wall_mats]
+        x0, y0 = body["position"]
+        c, s = math.cos(body["angle"]), math.sin(body["angle"])
+        spheres = [utils.sphere((x0 + c * u - s * v, y0 + s * u + c * v, 0.0), r, material=mat)
+                   for u, v, r in body["spheres"]]
+        if len(spheres) == 1:
+            members = [sim.bodies.append(spheres[0])]
+            b = sim.bodies[members[0]]
+            b.state.ori = Quaternion(Vector3(0.0, 0.0, 1.0), body["angle"])
+        else:
+            disc = CLUMP_DISCRETIZATION if spec["own_mass"] else 0
+            cid, members = sim.bodies.appendClumped(spheres, discretization=disc)
+            b = sim.bodies[cid]
+        if not spec["own_mass"]:
+            b.state.mass = body["mass"]
+            b.state.inertia = Vector3(body["inertia"], body["inertia"], body["inertia"])
+        mat.cn = 2.0 * zeta * math.sqrt(contact["kn"] * b.state.mass)
+        b.state.blockedDOFs = "zXY"
+        vx, vy = body["velocity"]
+        spin = body["spin"]
+        b.state.vel = Vector3(vx, vy, 0.0)
+        b.state.angVel = Vector3(0.0, 0.0, spin)
+        for mid in members:
+            body_of[mid] = k
+            m = sim.bodies[mid].state
+            rx, ry = m.pos[0] - b.state.pos[0], m.pos[1] - b.state.pos[1]
+            m.vel = Vector3(vx - spin * ry, vy + spin * rx, 0.0)
+            m.angVel = Vector3(0.0, 0.0, spin)
+        bodies.append(b)
+        info.append({"mass": b.state.mass, "inertia": list(b.state.inertia), "members": len(members),
+                     "centroid_offset": [b.state.pos[0] - x0, b.state.pos[1] - y0],
+                     "material": {"kn": mat.kn, "cn": mat.cn, "ks": mat.ks, "cs": mat.cs,
+                                  "frictionAngle": mat.frictionAngle}})
+    return sim, bodies, body_of, wall_of, friction, info
+
+
+def simulate(spec, yade, wrapper, utils, Vector3, Quaternion):
+    sim, bodies, body_of, wall_of, friction, info = build(spec, wrapper, utils, Vector3, Quaternion)
+    rec = Recorder(sim, spec, bodies, body_of, wall_of)
+    import __main__
+
+    __main__.edem_yade_step = rec.step
+    gx, gy = spec["gravity"]
+    angle = wrapper.MatchMaker(matches=friction, algo="val", val=math.atan(spec["contact"]["friction"]))
+    engines = [
+        wrapper.ForceResetter(),
+        wrapper.InsertionSortCollider([wrapper.Bo1_Sphere_Aabb(), wrapper.Bo1_Wall_Aabb()]),
+        wrapper.InteractionLoop([wrapper.Ig2_Sphere_Sphere_ScGeom(), wrapper.Ig2_Wall_Sphere_ScGeom()],
+                                [wrapper.Ip2_ViscElMat_ViscElMat_ViscElPhys(frictAngle=angle)],
+                                [wrapper.Law2_ScGeom_ViscElPhys_Basic()]),
+        wrapper.PyRunner(command="edem_yade_step()", iterPeriod=1),
+        wrapper.NewtonIntegrator(damping=0.0, gravity=Vector3(gx, gy, 0.0)),
+    ]
+    if spec["extra_engine"]:
+        engines.append(getattr(wrapper, spec["extra_engine"])())
+    sim.engines = engines
+    sim.dt = spec["dt"]
+    steps = spec["steps"]
+    start = time.perf_counter()
+    sim.run(steps, True)
+    run_s = time.perf_counter() - start
+    if sim.iter != steps:
+        raise RuntimeError(f"YADE stopped at iteration {sim.iter} of {steps} (its message is above)")
+    rec.record()
+    initial = [[b["velocity"][0], b["velocity"][1], b["spin"]] for b in spec["bodies"]]
+    return {"yade_version": yade.config.version, "dt": sim.dt, "steps": sim.iter, "time": sim.time,
+            "run_s": run_s, "samples": rec.samples, "events": rec.events, "initial_velocities": initial,
+            "final": rec.states(sim.time, rec.velocities()), "bodies": info, "cn_pairs": rec.cn_pairs}
+
+
+def main(argv):
+    spec_path, out_path, yade_py = argv[1:4]
+    with open(spec_path) as fh:
+        spec = json.load(fh)
+    sys.path.insert(0, yade_py)
+    try:
+        import yade
+        from yade import utils, wrapper
+        from yade.minieigenHP import Quaternion, Vector3
+    except Exception as exc:
+        print(f"cannot import yade from {yade_py}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_NO_YADE
+    result = simulate(spec, yade, wrapper, utils, Vector3, Quaternion)
+    with open(out_path, "w") as fh:
+        json.dump(result, fh)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
