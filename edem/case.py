@@ -20,8 +20,18 @@ DAMPING_MASSES = ("contact", "translational")
 OVERLAP_TOLERANCE = 1e-3
 """Initial overlap (or wall penetration) allowed, as a fraction of the smaller body's smaller half-size."""
 
-_TOP = {"name", "description", "duration", "gravity", "dt", "output_interval", "contact", "walls", "bodies",
-        "bodies_csv"}
+_TOP = {
+    "name",
+    "description",
+    "duration",
+    "gravity",
+    "dt",
+    "output_interval",
+    "contact",
+    "walls",
+    "bodies",
+    "bodies_csv",
+}
 _CONTACT = {"stiffness", "restitution", "friction", "tangential_stiffness_ratio", "damping_mass"}
 _WALL = {"point", "normal", "friction"}
 _BODY = {"shape", "a", "b", "density", "position", "angle", "velocity", "spin"}
@@ -157,9 +167,14 @@ def _body(reader: _Reader) -> Body:
         b = a
     else:
         b = reader.number("b", positive=True)
-    return Body(shape=Shape(kind, a, b), density=reader.number("density", positive=True),
-                position=reader.vector("position"), angle=math.radians(reader.number("angle", 0.0)),
-                velocity=reader.vector("velocity", (0.0, 0.0)), spin=reader.number("spin", 0.0))
+    return Body(
+        shape=Shape(kind, a, b),
+        density=reader.number("density", positive=True),
+        position=reader.vector("position"),
+        angle=math.radians(reader.number("angle", 0.0)),
+        velocity=reader.vector("velocity", (0.0, 0.0)),
+        spin=reader.number("spin", 0.0),
+    )
 
 
 def _csv_bodies(case_path: Path, name) -> list[Body]:
@@ -233,8 +248,13 @@ def case_from_dict(data: dict, path=None) -> Case:
         length = math.hypot(nx, ny)
         if length < 1e-12:
             w.fail("normal", "has zero length")
-        walls.append(Wall(point=w.vector("point"), normal=(nx / length, ny / length),
-                          friction=w.number("friction", nonnegative=True, required=False)))
+        walls.append(
+            Wall(
+                point=w.vector("point"),
+                normal=(nx / length, ny / length),
+                friction=w.number("friction", nonnegative=True, required=False),
+            )
+        )
     bodies = []
     raw_bodies = data.get("bodies", [])
     if not isinstance(raw_bodies, list):
@@ -245,11 +265,18 @@ def case_from_dict(data: dict, path=None) -> Case:
         bodies.extend(_csv_bodies(path, top.string("bodies_csv")))
     if not bodies:
         top.fail("bodies", "the case has no bodies")
-    case = Case(name=name, description=top.string("description", ""),
-                duration=top.number("duration", positive=True), contact=law, bodies=tuple(bodies),
-                walls=tuple(walls), gravity=top.vector("gravity", (0.0, -9.81)),
-                dt=top.number("dt", positive=True, required=False),
-                output_interval=top.number("output_interval", positive=True, required=False), path=path)
+    case = Case(
+        name=name,
+        description=top.string("description", ""),
+        duration=top.number("duration", positive=True),
+        contact=law,
+        bodies=tuple(bodies),
+        walls=tuple(walls),
+        gravity=top.vector("gravity", (0.0, -9.81)),
+        dt=top.number("dt", positive=True, required=False),
+        output_interval=top.number("output_interval", positive=True, required=False),
+        path=path,
+    )
     _check_pairs(case)
     _check_dt(case)
     return case
@@ -262,26 +289,43 @@ def _check_pairs(case: Case) -> None:
     if rects and len(case.bodies) > 1:
         k = rects[0]
         other = next(j for j in range(len(case.bodies)) if j != k)
-        raise CaseError(case.path, f"bodies[{k}] and bodies[{other}]",
-                        f"a rectangle may only meet walls: contact between body {k} (rectangle) and body {other} "
-                        f"({case.bodies[other].shape.kind}) is not supported; put the rectangle in a case of its own")
+        raise CaseError(
+            case.path,
+            f"bodies[{k}] and bodies[{other}]",
+            f"a rectangle may only meet walls: contact between body {k} (rectangle) and body {other} "
+            f"({case.bodies[other].shape.kind}) is not supported; put the rectangle in a case of its own",
+        )
     for k, body in enumerate(case.bodies):
         tol = OVERLAP_TOLERANCE * min(body.shape.a, body.shape.b)
         for w, wall in enumerate(case.walls):
-            hits = wall_geometry(body.shape.code, body.shape.a, body.shape.b, body.position, body.angle,
-                                 wall.point, wall.normal)
+            hits = wall_geometry(
+                body.shape.code,
+                body.shape.a,
+                body.shape.b,
+                body.position,
+                body.angle,
+                wall.point,
+                wall.normal,
+            )
             depth = max((g.depth for g in hits), default=0.0)
             if depth > tol:
-                raise CaseError(case.path, f"bodies[{k}].position",
-                                f"body {k} starts {depth:.3g} m inside wall {w} (tolerance {tol:.3g} m)")
+                raise CaseError(
+                    case.path,
+                    f"bodies[{k}].position",
+                    f"body {k} starts {depth:.3g} m inside wall {w} (tolerance {tol:.3g} m)",
+                )
     for i, j in bounding_circle_pairs(case.bodies):
         bi, bj = case.bodies[i], case.bodies[j]
         tol = OVERLAP_TOLERANCE * min(bi.shape.a, bi.shape.b, bj.shape.a, bj.shape.b)
-        geo = pair_geometry(bi.position, bi.angle, bi.shape.a, bi.shape.b,
-                            bj.position, bj.angle, bj.shape.a, bj.shape.b)
+        geo = pair_geometry(
+            bi.position, bi.angle, bi.shape.a, bi.shape.b, bj.position, bj.angle, bj.shape.a, bj.shape.b
+        )
         if geo is not None and geo.depth > tol:
-            raise CaseError(case.path, f"bodies[{i}] and bodies[{j}]",
-                            f"overlap by {geo.depth:.3g} m at the start (tolerance {tol:.3g} m)")
+            raise CaseError(
+                case.path,
+                f"bodies[{i}] and bodies[{j}]",
+                f"overlap by {geo.depth:.3g} m at the start (tolerance {tol:.3g} m)",
+            )
 
 
 def bounding_circle_pairs(bodies) -> list[tuple[int, int]]:
@@ -292,7 +336,7 @@ def bounding_circle_pairs(bodies) -> list[tuple[int, int]]:
     for n, (_, i) in enumerate(xs):
         bi = bodies[i]
         reach = bi.position[0] + bi.shape.bounding_radius
-        for x_lo, j in xs[n + 1:]:
+        for x_lo, j in xs[n + 1 :]:
             if x_lo > reach:
                 break
             bj = bodies[j]
@@ -307,5 +351,9 @@ def _check_dt(case: Case) -> None:
     if case.dt is not None:
         limit = stability_limit(case)
         if case.dt >= limit:
-            raise CaseError(case.path, "dt", f"{case.dt:.3g} s is above the stability limit {limit:.3g} s "
-                            "(2/ω_max with the dashpot's reduction); use a smaller dt or omit it for T_c/50")
+            raise CaseError(
+                case.path,
+                "dt",
+                f"{case.dt:.3g} s is above the stability limit {limit:.3g} s "
+                "(2/ω_max with the dashpot's reduction); use a smaller dt or omit it for T_c/50",
+            )

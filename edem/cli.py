@@ -26,13 +26,18 @@ def _run(args) -> int:
     result = run_engine(args.engine, case)
     write_run(result, out)
     first = result.impacts[0] if result.impacts else None
-    print(f"{case.name} [{label}]: {result.steps} steps of dt = {result.dt:.4g} s in {result.wall_time_s:.2f} s, "
-          f"{len(result.impacts)} contact episodes -> {out}")
+    print(
+        f"{case.name} [{label}]: {result.steps} steps of dt = {result.dt:.4g} s "
+        f"in {result.wall_time_s:.2f} s, "
+        f"{len(result.impacts)} contact episodes -> {out}"
+    )
     if first and first["post"]:
         pre, post = first["pre"], first["post"]
-        print(f"  first impact (body {first['body']} with {first['other']}, t = {first['t_start']:.5f} s): "
-              f"pre v = ({pre['vx']:.4f}, {pre['vy']:.4f}) m/s, w = {pre['omega']:.3f} rad/s; "
-              f"post v = ({post['vx']:.4f}, {post['vy']:.4f}) m/s, w = {post['omega']:.3f} rad/s")
+        print(
+            f"  first impact (body {first['body']} with {first['other']}, t = {first['t_start']:.5f} s): "
+            f"pre v = ({pre['vx']:.4f}, {pre['vy']:.4f}) m/s, w = {pre['omega']:.3f} rad/s; "
+            f"post v = ({post['vx']:.4f}, {post['vy']:.4f}) m/s, w = {post['omega']:.3f} rad/s"
+        )
     return 0
 
 
@@ -53,8 +58,11 @@ def parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run one case in one engine; writes trajectory.csv and summary.json")
     r.add_argument("case", help="case file (TOML)")
-    r.add_argument("--engine", default="edem",
-                   help="edem | pymunk[:N] | yade-circle | yade-clump[:n] | analytic (default: edem)")
+    r.add_argument(
+        "--engine",
+        default="edem",
+        help="edem | pymunk[:N] | yade-circle | yade-clump[:n] | analytic (default: edem)",
+    )
     r.add_argument("--out", help="output folder (default: out/CASE/ENGINE)")
     r.set_defaults(func=_run)
     v = sub.add_parser("validate", help="run the validation cases in every engine and write the report")

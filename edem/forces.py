@@ -38,8 +38,9 @@ def normal_force(k: float, c: float, depth: float, approach_rate: float) -> floa
     return max(0.0, k * depth + c * approach_rate)
 
 
-def tangential_force(xi: np.ndarray, normal: np.ndarray, slip_velocity: np.ndarray, dt: float, kt: float,
-                     mu: float, fn: float) -> tuple[np.ndarray, np.ndarray]:
+def tangential_force(
+    xi: np.ndarray, normal: np.ndarray, slip_velocity: np.ndarray, dt: float, kt: float, mu: float, fn: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Advance the Cundall–Strack spring one step and return (force on body j, new ξ).
 
     ξ is first turned into the current tangent plane (its length kept), then grows by the tangential

@@ -36,6 +36,11 @@ CIRCLE, ELLIPSE, RECTANGLE = 0, 1, 2  # edem.shapes codes (checked in tests/test
 SEPARATION_TOL = 1e-9
 """A separating axis rejects a pair only when the gap exceeds this fraction of the largest semi-axis."""
 
+kernel = njit(cache=True, error_model="numpy")
+"""Decorator of the kernels: compiled once and cached; IEEE division (inf and NaN, no exceptions)."""
+inline = njit(cache=True, error_model="numpy", inline="always")
+"""Decorator of the small helpers, inlined into their callers (a call with many array arguments costs)."""
+
 # tolerances (tol[...]): the reference modules' values
 T_DISTANCE, T_MERGE, T_DOUBLE_ROOT, T_RANK, T_ALIGN, T_NEWTON = range(6)
 # parameters (par[...])
@@ -54,15 +59,21 @@ def tolerances() -> np.ndarray:
                      geometry._ALIGN_TOL, float(pencil._NEWTON_STEPS)])
 
 
+@inline
+def _hypot(x, y):
+    """√(x² + y²) (libm's hypot guards against overflow at 8× the cost; lengths here are near 1)."""
+    return math.sqrt(x * x + y * y)
+
+
 # ---------------------------------------------------------------------------------------------------------
 # The cubic of eq. (10) (edem.pencil.real_roots_cubic)
 
-@njit(cache=True)
+@inline
 def _poly(t1, t2, t3, t4, x):
     return ((t1 * x + t2) * x + t3) * x + t4
 
 
-@njit(cache=True)
+@inline
 def _polish(t1, t2, t3, t4, x, gap, steps):
     px = _poly(t1, t2, t3, t4, x)
     for _ in range(steps):
@@ -80,7 +91,7 @@ def _polish(t1, t2, t3, t4, x, gap, steps):
     return x
 
 
-@njit(cache=True)
+@inline
 def _quadratic(q2, q1, q0, ref, double_tol):
     """(count, x1, x2) of ``q2 x² + q1 x + q0``, ascending; a near-real complex pair is a double root."""
     if q2 == 0.0:
@@ -103,7 +114,7 @@ def _quadratic(q2, q1, q0, ref, double_tol):
     return 0, 0.0, 0.0
 
 
-@njit(cache=True)
+@inline
 def _largest_root_monic(a, b, c):
     s = max(abs(a), math.sqrt(abs(b)), np.cbrt(abs(c)))
     if s == 0.0:
@@ -126,8 +137,8 @@ def _largest_root_monic(a, b, c):
     return s * x
 
 
-@njit(cache=True)
-def cubic_roots(t1, t2, t3, t4, tol):
+@inline
+def _cubic_roots(t1, t2, t3, t4, tol):
     """(count, r0, r1, r2): the real roots of ``t1 x³ + t2 x² + t3 x + t4`` ascending, as
     :func:`edem.pencil.real_roots_cubic` (count 0 when every coefficient is zero)."""
     scale = max(abs(t1), abs(t2), abs(t3), abs(t4))
@@ -164,7 +175,7 @@ def cubic_roots(t1, t2, t3, t4, tol):
 # ---------------------------------------------------------------------------------------------------------
 # The seed's test (edem.pencil.seed_contact): line pairs of the pencil and their common points
 
-@njit(cache=True)
+@inline
 def _lines(a, h, b, g, f, c, rank_tol, out):
     """The real lines of a degenerate member into ``out[0:2]`` (rows p, q, r); return how many."""
     b11, b22, b33 = b * c - f * f, a * c - g * g, a * b - h * h
@@ -209,19 +220,19 @@ def _lines(a, h, b, g, f, c, rank_tol, out):
     return 2
 
 
-@njit(cache=True)
+@inline
 def _distance(a, b, c, d, x0, x, y):
     u = x - x0
     gx, gy = a * u + b * y, b * u + c * y
     value = u * gx + y * gy - d
-    grad = 2.0 * math.hypot(gx, gy)
+    grad = 2.0 * _hypot(gx, gy)
     return abs(value) / grad if grad > 0.0 else math.inf
 
 
-@njit(cache=True)
+@inline
 def _points_on_line(p, q, r, ci, radius_i, cj, d, dist_tol, pts, n):
     """Append to ``pts[n:]`` the line's intersections with ellipse i that lie on ellipse j; return the count."""
-    norm = math.hypot(p, q)
+    norm = _hypot(p, q)
     if norm == 0.0 or abs(r) > norm * radius_i * (1.0 + 1e-6):
         return n
     ux, uy = -q / norm, p / norm
@@ -250,7 +261,7 @@ def _points_on_line(p, q, r, ci, radius_i, cj, d, dist_tol, pts, n):
     return n
 
 
-@njit(cache=True)
+@inline
 def _coefficients(c0, s0, a0, b0, ca, sa, scale):
     """(A, B, C, D) of eq. (7) for semi-axes a0/scale, b0/scale at the angle whose cos and sin are
     ``c0 ca + s0 sa`` and ``s0 ca − c0 sa`` (the body's angle less α)."""
@@ -259,15 +270,15 @@ def _coefficients(c0, s0, a0, b0, ca, sa, scale):
     return b2 * c * c + a2 * s * s, (b2 - a2) * c * s, b2 * s * s + a2 * c * c, a2 * b2
 
 
-@njit(cache=True)
-def seed_points(xi, yi, cos_i, sin_i, ai, bi, xj, yj, cos_j, sin_j, aj, bj, tol, work, pts):
+@inline
+def _seed_points(xi, yi, cos_i, sin_i, ai, bi, xj, yj, cos_j, sin_j, aj, bj, tol, work, pts):
     """The seed's test (:func:`edem.pencil.seed_contact`); body angles given by their cos and sin.
 
     Writes the common points (global) into ``pts[:count, :2]`` and returns ``(count, contained)``;
     separated is ``count == 0`` and not contained. ``work`` is an (8, 3) scratch array.
     """
     dx, dy = xj - xi, yj - yi
-    dist = math.hypot(dx, dy)
+    dist = _hypot(dx, dy)
     if dist > max(ai, bi) + max(aj, bj):
         return 0, False
     scale = max(max(ai, bi), max(aj, bj))
@@ -285,7 +296,7 @@ def seed_points(xi, yi, cos_i, sin_i, ai, bi, xj, yj, cos_j, sin_j, aj, bj, tol,
     t2 = ai_ * (delta_j * d2 - cj_ * dj) + 2.0 * bi_ * bj_ * dj - ci_ * aj_ * dj - delta_j * di
     t3 = di * (2.0 * bi_ * bj_ - ci_ * aj_ - ai_ * cj_) + delta_i * (aj_ * d2 - dj)
     t4 = -di * delta_i
-    count, r0, r1, r2 = cubic_roots(t1, t2, t3, t4, tol)
+    count, r0, r1, r2 = _cubic_roots(t1, t2, t3, t4, tol)
     roots = (r0, r1, r2)
     size_i = max(abs(ai_), abs(bi_), abs(ci_), abs(di))
     size_j = max(abs(aj_), abs(bj_), abs(cj_), abs(dj - aj_ * d * d), abs(aj_) * d)
@@ -317,7 +328,7 @@ def seed_points(xi, yi, cos_i, sin_i, ai, bi, xj, yj, cos_j, sin_j, aj, bj, tol,
             for m in range(found):  # points closer than MERGE_TOL become their mean
                 x, y = pts[m, 0], pts[m, 1]
                 for q in range(npts):
-                    if math.hypot(x - pts[q, 0], y - pts[q, 1]) <= tol[T_MERGE]:
+                    if _hypot(x - pts[q, 0], y - pts[q, 1]) <= tol[T_MERGE]:
                         pts[q, 0], pts[q, 1] = 0.5 * (x + pts[q, 0]), 0.5 * (y + pts[q, 1])
                         break
                 else:
@@ -336,33 +347,33 @@ def seed_points(xi, yi, cos_i, sin_i, ai, bi, xj, yj, cos_j, sin_j, aj, bj, tol,
 # ---------------------------------------------------------------------------------------------------------
 # Contact geometry (edem.geometry.pair_geometry, wall_geometry)
 
-@njit(cache=True)
+@inline
 def _support(a, b, c, s, ux, uy):
     """S(u) of an ellipse with axes (c, s), (−s, c) (edem.shapes.support)."""
     px, py = ux * c + uy * s, ux * -s + uy * c
     return math.sqrt((a * px) ** 2 + (b * py) ** 2)
 
 
-@njit(cache=True)
+@inline
 def _overlap(nx, ny, xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj):
     s_i = _support(ai, bi, ci, si, nx, ny)
     s_j = _support(aj, bj, cj, sj, -nx, -ny)
     return s_i + s_j - ((xj - xi) * nx + (yj - yi) * ny), s_i
 
 
-@njit(cache=True)
+@inline
 def _centre_line(xi, yi, xj, yj, scale, align_tol):
     dx, dy = xj - xi, yj - yi
-    dist = math.hypot(dx, dy)
+    dist = _hypot(dx, dy)
     if dist <= align_tol * scale:
         return 1.0, 0.0
     return dx / dist, dy / dist
 
 
-@njit(cache=True)
+@inline
 def _circles(xi, yi, ri, xj, yj, rj, align_tol):
     scale = max(ri, rj)
-    dist = math.hypot(xj - xi, yj - yi)
+    dist = _hypot(xj - xi, yj - yi)
     if dist > ri + rj:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     nx, ny = _centre_line(xi, yi, xj, yj, scale, align_tol)
@@ -375,7 +386,7 @@ def _circles(xi, yi, ri, xj, yj, rj, align_tol):
     return True, nx, ny, xi + nx * (ri - 0.5 * depth), yi + ny * (ri - 0.5 * depth), depth
 
 
-@njit(cache=True)
+@inline
 def _separated(dx, dy, dist, ci, si, ai, bi, cj, sj, aj, bj, gap):
     """True when the centre line or an axis of either ellipse separates them by more than ``gap``."""
     if dist > 0.0:
@@ -390,17 +401,17 @@ def _separated(dx, dy, dist, ci, si, ai, bi, cj, sj, aj, bj, gap):
     return False
 
 
-@njit(cache=True)
-def pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts):
+@inline
+def _pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts):
     """(found, nx, ny, px, py, depth) of two ellipses as :func:`edem.geometry.pair_geometry`
     (``found`` False where it returns None); angles given by their cos and sin."""
     if ai == bi and aj == bj:
         return _circles(xi, yi, ai, xj, yj, aj, tol[T_ALIGN])
     dx, dy = xj - xi, yj - yi
     scale = max(max(ai, bi), max(aj, bj))
-    if _separated(dx, dy, math.hypot(dx, dy), ci, si, ai, bi, cj, sj, aj, bj, SEPARATION_TOL * scale):
+    if _separated(dx, dy, _hypot(dx, dy), ci, si, ai, bi, cj, sj, aj, bj, SEPARATION_TOL * scale):
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
-    npts, contained = seed_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts)
+    npts, contained = _seed_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts)
     if npts == 0 and not contained:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     if contained or npts >= 3:
@@ -412,10 +423,10 @@ def pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts)
         rx, ry = pts[0, 0] - xi, pts[0, 1] - yi
         u, v = (rx * ci + ry * si) / (ai * ai), (-rx * si + ry * ci) / (bi * bi)
         gx, gy = u * ci - v * si, u * si + v * ci
-        g = math.hypot(gx, gy)
+        g = _hypot(gx, gy)
         return True, gx / g, gy / g, pts[0, 0], pts[0, 1], 0.0
     tx, ty = pts[1, 0] - pts[0, 0], pts[1, 1] - pts[0, 1]
-    length = math.hypot(tx, ty)
+    length = _hypot(tx, ty)
     nx, ny = -ty / length, tx / length
     along = dx * nx + dy * ny
     if abs(along) <= tol[T_ALIGN] * scale:
@@ -430,8 +441,8 @@ def pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts)
     return True, nx, ny, 0.5 * (pts[0, 0] + pts[1, 0]), 0.5 * (pts[0, 1] + pts[1, 1]), max(depth, 0.0)
 
 
-@njit(cache=True)
-def wall_contacts(code, a, b, x, y, c, s, wx, wy, nx, ny, out):
+@inline
+def _wall_contacts(code, a, b, x, y, c, s, wx, wy, nx, ny, out):
     """Contacts of a body with a wall as :func:`edem.geometry.wall_geometry` (``(nx, ny)`` unit, angle
     given by its cos and sin): rows (feature, px, py, depth) into ``out``; return how many."""
     count = 0
@@ -451,10 +462,17 @@ def wall_contacts(code, a, b, x, y, c, s, wx, wy, nx, ny, out):
     return count
 
 
+# the same functions callable from Python (for tests)
+cubic_roots = kernel(_cubic_roots.py_func)
+seed_points = kernel(_seed_points.py_func)
+pair_contact = kernel(_pair_contact.py_func)
+wall_contacts = kernel(_wall_contacts.py_func)
+
+
 # ---------------------------------------------------------------------------------------------------------
 # Forces (edem.forces, edem.simulate.ContactForces._apply) and the time loop
 
-@njit(cache=True)
+@inline
 def _apply(i, j, nx, ny, px, py, depth, xi0, xi1, mu, pos, vel, omega, mass, inertia, par, force, torque):
     """Add one contact's force (on j along +n, on i along −n; j < 0 a wall); return the new ξ."""
     k, kt, zeta, dt = par[P_K], par[P_KT], par[P_ZETA], par[P_DT]
@@ -473,15 +491,15 @@ def _apply(i, j, nx, ny, px, py, depth, xi0, xi1, mu, pos, vel, omega, mass, ine
     m_eff = 1.0 / (inv_mass + (arms if par[P_CONTACT_MASS] != 0.0 else 0.0))
     fn = max(0.0, k * depth + 2.0 * zeta * math.sqrt(k * m_eff) * -vn)
     slip_x, slip_y = vrx - vn * nx, vry - vn * ny
-    length = math.hypot(xi0, xi1)
+    length = _hypot(xi0, xi1)
     along = xi0 * nx + xi1 * ny
     xi0, xi1 = xi0 - along * nx, xi1 - along * ny
-    turned = math.hypot(xi0, xi1)
+    turned = _hypot(xi0, xi1)
     if turned > 0.0:
         xi0, xi1 = xi0 * (length / turned), xi1 * (length / turned)
     xi0, xi1 = xi0 + slip_x * dt, xi1 + slip_y * dt
     ftx, fty = -kt * xi0, -kt * xi1
-    size = math.hypot(ftx, fty)
+    size = _hypot(ftx, fty)
     cap = mu * fn
     if size > cap:
         if size > 0.0:
@@ -498,7 +516,7 @@ def _apply(i, j, nx, ny, px, py, depth, xi0, xi1, mu, pos, vel, omega, mass, ine
     return xi0, xi1
 
 
-@njit(cache=True)
+@inline
 def _store(key, nx, ny, px, py, depth, mu, i, j, pos, vel, omega, mass, inertia, par, force, torque,
            ckey, cxi, cdepth, old_side, n_old, new_side, nc, old):
     """Apply a contact with the ξ its key had in the previous list, store it at ``nc``; return the new
@@ -516,7 +534,7 @@ def _store(key, nx, ny, px, py, depth, mu, i, j, pos, vel, omega, mass, inertia,
     return old
 
 
-@njit(cache=True)
+@kernel
 def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point, wall_normal,
                    wall_mu, par, tol, force, torque, pair_start, pair_j, wall_start, wall_idx, ckey, cxi,
                    cdepth, trig, work, pts, meta):
@@ -536,7 +554,7 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
         xi, yi, ci, si = pos[i, 0], pos[i, 1], trig[i, 0], trig[i, 1]
         for wk in range(wall_start[i], wall_start[i + 1]):
             w = wall_idx[wk]
-            for h in range(wall_contacts(code[i], a[i], b[i], xi, yi, ci, si, wall_point[w, 0],
+            for h in range(_wall_contacts(code[i], a[i], b[i], xi, yi, ci, si, wall_point[w, 0],
                                          wall_point[w, 1], wall_normal[w, 0], wall_normal[w, 1], hits)):
                 key = i * stride + 4 * w + int(hits[h, 0])
                 old = _store(key, -wall_normal[w, 0], -wall_normal[w, 1], hits[h, 1], hits[h, 2], hits[h, 3],
@@ -549,7 +567,7 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
             reach = radius[i] + radius[j]
             if dx * dx + dy * dy > reach * reach:
                 continue
-            found, nx, ny, px, py, depth = pair_contact(xi, yi, ci, si, a[i], b[i], pos[j, 0], pos[j, 1],
+            found, nx, ny, px, py, depth = _pair_contact(xi, yi, ci, si, a[i], b[i], pos[j, 0], pos[j, 1],
                                                         trig[j, 0], trig[j, 1], a[j], b[j], tol, work, pts)
             if not found or depth <= 0.0:
                 continue
@@ -560,7 +578,7 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
     meta[M_SIDE], meta[M_PREVIOUS], meta[M_CONTACTS] = new_side, n_old, nc
 
 
-@njit(cache=True)
+@inline
 def _episode(key, n, n_walls):
     """The episode of a contact key, feature dropped: ``i·(n_walls + n) + (w | n_walls + j)``."""
     stride = 4 * n_walls + n
@@ -568,7 +586,7 @@ def _episode(key, n, n_walls):
     return i * (n_walls + n) + (p // 4 if p < 4 * n_walls else p - 3 * n_walls)
 
 
-@njit(cache=True)
+@inline
 def _next_episode(ckey, side, count, pos, n, n_walls):
     """(episode at ``pos``, position of the next different episode); episode −1 past the end."""
     if pos >= count:
@@ -580,7 +598,7 @@ def _next_episode(ckey, side, count, pos, n, n_walls):
     return e, pos
 
 
-@njit(cache=True)
+@kernel
 def episode_changes(ckey, n, n_walls, events, meta) -> bool:
     """Episodes started and ended between the previous list (empty until one was reported) and the
     current one, into ``events[0, :started]`` and ``events[1, :ended]``; True if any."""
@@ -605,7 +623,7 @@ def episode_changes(ckey, n, n_walls, events, meta) -> bool:
     return started + ended > 0
 
 
-@njit(cache=True)
+@kernel
 def elastic_energy(ckey, cxi, cdepth, par, meta) -> float:
     """Energy in the normal and tangential springs of the current contacts (J per metre)."""
     side, total = meta[M_SIDE], 0.0
@@ -615,7 +633,7 @@ def elastic_energy(ckey, cxi, cdepth, par, meta) -> float:
     return total
 
 
-@njit(cache=True)
+@kernel
 def rebuild(pos, radius, wall_point, wall_normal, par, ref, pair_start, pair_j, wall_start, wall_idx,
             capacity, meta) -> bool:
     """Rebuild the neighbour lists at ``pos``; False (and the sizes needed in ``meta``) if an array or the
@@ -631,7 +649,7 @@ def rebuild(pos, radius, wall_point, wall_normal, par, ref, pair_start, pair_j, 
     return True
 
 
-@njit(cache=True)
+@kernel
 def advance(steps, record, pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point,
             wall_normal, wall_mu, par, tol, force, torque, ref, pair_start, pair_j, wall_start, wall_idx,
             ckey, cxi, cdepth, events, vel_prev, scratch, trig, work, pts, meta) -> int:

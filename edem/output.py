@@ -33,9 +33,17 @@ class RunResult:
     energy: dict[str, np.ndarray] | None = None
 
     def summary(self) -> dict:
-        return {"case": self.case, "engine": self.engine, "engine_version": self.engine_version,
-                "dt": self.dt, "steps": self.steps, "wall_time_s": self.wall_time_s, "impacts": self.impacts,
-                "final": self.final, "parameters": self.parameters}
+        return {
+            "case": self.case,
+            "engine": self.engine,
+            "engine_version": self.engine_version,
+            "dt": self.dt,
+            "steps": self.steps,
+            "wall_time_s": self.wall_time_s,
+            "impacts": self.impacts,
+            "final": self.final,
+            "parameters": self.parameters,
+        }
 
     def body_track(self, body: int) -> dict[str, np.ndarray]:
         """One body's samples, column by column."""
@@ -96,8 +104,14 @@ class ImpactRecorder:
         """``velocities`` (n, 3) after the step at time t; ``contacts`` the (body, other) pairs in contact."""
         now = set(contacts)
         for key in now - self.open.keys():
-            self.open[key] = {"body": key[0], "other": key[1], "t_start": t, "t_end": None,
-                              "pre": _velocity(self.prev[key[0]]), "post": None}
+            self.open[key] = {
+                "body": key[0],
+                "other": key[1],
+                "t_start": t,
+                "t_end": None,
+                "pre": _velocity(self.prev[key[0]]),
+                "post": None,
+            }
         for key in [k for k in self.open if k not in now]:
             episode = self.open.pop(key)
             episode["t_end"] = t
@@ -111,8 +125,10 @@ class ImpactRecorder:
 
 
 def final_states(state: np.ndarray) -> list[dict]:
-    return [{"body": k, **{name: float(v) for name, v in zip(STATE_FIELDS, row, strict=True)}}
-            for k, row in enumerate(state)]
+    return [
+        {"body": k, **{name: float(v) for name, v in zip(STATE_FIELDS, row, strict=True)}}
+        for k, row in enumerate(state)
+    ]
 
 
 def write_run(result: RunResult, out: Path) -> Path:
@@ -125,12 +141,24 @@ def write_run(result: RunResult, out: Path) -> Path:
         tr = result.trajectory
         table = np.column_stack([tr[c] for c in TRAJECTORY_COLUMNS]) if len(tr["t"]) else np.empty((0, 8))
         fmt = ["%.17g", "%d"] + ["%.17g"] * 6
-        np.savetxt(tmp / "trajectory.csv", table, delimiter=",", header=",".join(TRAJECTORY_COLUMNS),
-                   comments="", fmt=fmt)
+        np.savetxt(
+            tmp / "trajectory.csv",
+            table,
+            delimiter=",",
+            header=",".join(TRAJECTORY_COLUMNS),
+            comments="",
+            fmt=fmt,
+        )
         if result.energy is not None:
             cols = list(result.energy)
-            np.savetxt(tmp / "energy.csv", np.column_stack([result.energy[c] for c in cols]), delimiter=",",
-                       header=",".join(cols), comments="", fmt="%.17g")
+            np.savetxt(
+                tmp / "energy.csv",
+                np.column_stack([result.energy[c] for c in cols]),
+                delimiter=",",
+                header=",".join(cols),
+                comments="",
+                fmt="%.17g",
+            )
         (tmp / "summary.json").write_text(json.dumps(result.summary(), indent=1) + "\n")
         replace_dir(tmp, out)
     except BaseException:
@@ -140,7 +168,7 @@ def write_run(result: RunResult, out: Path) -> Path:
 
 
 def replace_dir(new: Path, target: Path) -> None:
-    """Move the finished folder ``new`` to ``target``, replacing what was there, never leaving it half-written."""
+    """Move the finished folder ``new`` to ``target``, replacing what was there; never half-written."""
     old = None
     if target.exists():
         old = target.with_name(f".{target.name}.old-{new.name.rsplit('-', 1)[-1]}")

@@ -44,7 +44,7 @@ class Shape:
         return bounding_radius(self.code, self.a, self.b)
 
     def support(self, angle: float, direction) -> float:
-        """Largest projection ``max_x x·u`` of the body (centred at the origin, turned by ``angle``) on ``u``."""
+        """Largest projection ``max x·u`` of the body (centred at the origin, turned by ``angle``)."""
         return support(self.code, self.a, self.b, angle, direction)
 
 

@@ -50,8 +50,9 @@ class ContactForces:
         self.kt = case.contact.tangential_stiffness
         self.zeta = damping_ratio(case.contact.restitution)
         self.contact_mass = case.contact.damping_mass == "contact"
-        self.walls = [(np.array(w.point), np.array(w.normal), case.wall_friction(k))
-                      for k, w in enumerate(case.walls)]
+        self.walls = [
+            (np.array(w.point), np.array(w.normal), case.wall_friction(k)) for k, w in enumerate(case.walls)
+        ]
         self.mu = case.contact.friction
         self.radius = np.array([b.shape.bounding_radius for b in case.bodies])
         self.contacts: dict[tuple, Contact] = {}
@@ -95,16 +96,25 @@ class ContactForces:
         seen = set()
         for i in range(state.n):
             for w, (point, normal, mu) in enumerate(self.walls):
-                for geo in wall_geometry(state.code[i], state.a[i], state.b[i], state.pos[i], state.angle[i],
-                                         point, normal):
+                for geo in wall_geometry(
+                    state.code[i], state.a[i], state.b[i], state.pos[i], state.angle[i], point, normal
+                ):
                     key = (i, "wall", w, geo.feature)
                     seen.add(key)
                     self._apply(key, geo, i, -1, state, dt, mu, force, torque)
             for j in range(i + 1, state.n):
                 if np.hypot(*(state.pos[j] - state.pos[i])) > self.radius[i] + self.radius[j]:
                     continue
-                geo = pair_geometry(state.pos[i], state.angle[i], state.a[i], state.b[i],
-                                    state.pos[j], state.angle[j], state.a[j], state.b[j])
+                geo = pair_geometry(
+                    state.pos[i],
+                    state.angle[i],
+                    state.a[i],
+                    state.b[i],
+                    state.pos[j],
+                    state.angle[j],
+                    state.a[j],
+                    state.b[j],
+                )
                 if geo is None or geo.depth <= 0.0:
                     continue
                 key = (i, "body", j, 0)
@@ -125,11 +135,13 @@ class ContactForces:
 
     def elastic_energy(self) -> float:
         """Energy stored in the normal and tangential springs (J per metre)."""
-        return sum(0.5 * self.k * c.depth**2 + 0.5 * self.kt * float(c.xi @ c.xi) for c in self.contacts.values())
+        return sum(
+            0.5 * self.k * c.depth**2 + 0.5 * self.kt * float(c.xi @ c.xi) for c in self.contacts.values()
+        )
 
 
 def energy_scale(case, state: State) -> float:
-    """Energy against which growth is judged: kinetic energy plus m|g| times each body's size (J per metre)."""
+    """Energy against which growth is judged: kinetic energy plus Σ m|g|·size (J per metre)."""
     g = math.hypot(*case.gravity)
     sizes = np.array([b.shape.bounding_radius for b in case.bodies])
     return kinetic_energy(state) + float(np.sum(state.mass * g * sizes)) + 1e-300
@@ -137,13 +149,18 @@ def energy_scale(case, state: State) -> float:
 
 def check_state(state: State, t: float, energy: float, start_energy: float, scale: float) -> None:
     """Stop a run that produced non-finite numbers or gained energy it has no source for."""
-    if not (np.all(np.isfinite(state.pos)) and np.all(np.isfinite(state.vel)) and np.all(np.isfinite(state.omega))):
-        raise SimulationBlowUp(f"t = {t:.6g} s: non-finite positions or velocities (the run blew up; reduce dt)")
+    if not (
+        np.all(np.isfinite(state.pos)) and np.all(np.isfinite(state.vel)) and np.all(np.isfinite(state.omega))
+    ):
+        raise SimulationBlowUp(
+            f"t = {t:.6g} s: non-finite positions or velocities (the run blew up; reduce dt)"
+        )
     if energy - start_energy > ENERGY_GROWTH_LIMIT * scale:
         raise SimulationBlowUp(
             f"t = {t:.6g} s: mechanical energy grew by {energy - start_energy:.3g} J/m "
             f"(> {ENERGY_GROWTH_LIMIT:.0%} of the energy scale {scale:.3g} J/m) without a source; "
-            "the time step is too large for the contact stiffness")
+            "the time step is too large for the contact stiffness"
+        )
 
 
 def run(case, *, dt: float | None = None) -> RunResult:
@@ -186,12 +203,26 @@ def run(case, *, dt: float | None = None) -> RunResult:
     wall = time.perf_counter() - start
     energy = np.array(energy_rows)
     return RunResult(
-        case=case.name, engine="edem", engine_version=f"edem {__version__} (reference path)", dt=dt,
-        steps=steps, wall_time_s=wall, trajectory=traj.finish(steps * dt, state.table()),
-        impacts=impacts.finish(), final=final_states(state.table()),
-        parameters={"path": "reference", "stiffness": forces.k, "tangential_stiffness": forces.kt,
-                    "damping_ratio": forces.zeta, "damping_mass": case.contact.damping_mass,
-                    "contact_time": contact_time(case), "stability_limit": stability_limit(case),
-                    "integrator": "velocity Verlet (kick-drift-kick)"},
-        energy={name: energy[:, k] for k, name in enumerate(("t", "kinetic", "potential", "elastic", "total"))},
+        case=case.name,
+        engine="edem",
+        engine_version=f"edem {__version__} (reference path)",
+        dt=dt,
+        steps=steps,
+        wall_time_s=wall,
+        trajectory=traj.finish(steps * dt, state.table()),
+        impacts=impacts.finish(),
+        final=final_states(state.table()),
+        parameters={
+            "path": "reference",
+            "stiffness": forces.k,
+            "tangential_stiffness": forces.kt,
+            "damping_ratio": forces.zeta,
+            "damping_mass": case.contact.damping_mass,
+            "contact_time": contact_time(case),
+            "stability_limit": stability_limit(case),
+            "integrator": "velocity Verlet (kick-drift-kick)",
+        },
+        energy={
+            name: energy[:, k] for k, name in enumerate(("t", "kinetic", "potential", "elastic", "total"))
+        },
     )

@@ -45,7 +45,7 @@ WORKER = Path(__file__).with_name("yade_worker.py")
 DEFAULT_TIMEOUT = 900.0
 """Seconds a run may take before it is killed and reported as an EngineFailure."""
 ERROR_LINES = 12
-"""Last lines of YADE's stderr carried in an EngineFailure."""
+"""Last lines of YADE's stderr (blank and caret-marker lines left out) carried in an EngineFailure."""
 
 
 def circle_spheres(body) -> list[tuple[float, float, float]]:
@@ -185,7 +185,8 @@ def _run_worker(case, label: str, spec: dict, python: str, yade_py: str, timeout
                                 "stopped (pass a larger timeout=)") from None
         except OSError as exc:
             raise EngineMissing(f"cannot start {python} ({exc}): {INSTALL}") from None
-        tail = "\n".join([line for line in proc.stderr.splitlines() if line.strip()][-ERROR_LINES:])
+        lines = [line for line in proc.stderr.splitlines() if line.strip(" ^~")]  # no caret markers
+        tail = "\n".join(lines[-ERROR_LINES:])
         if proc.returncode == EXIT_NO_YADE:
             raise EngineMissing(f"YADE cannot be imported by {python}: {tail}\nInstall it: {INSTALL}")
         if proc.returncode != 0:
@@ -196,6 +197,7 @@ def _run_worker(case, label: str, spec: dict, python: str, yade_py: str, timeout
 
 
 def _result(case, label: str, resolution: int | None, spec: dict, out: dict, wall_time: float) -> RunResult:
+    """The worker's output as a RunResult: trajectory and impacts through edem's recorders, every mapping."""
     n = len(case.bodies)
     traj = TrajectoryRecorder(n, case.sample_interval)
     for t, states in out["samples"]:

@@ -29,36 +29,76 @@ GOOD = textwrap.dedent("""\
 
 BAD = {
     "missing field": (GOOD.replace("duration = 0.001\n", ""), "duration", "missing field"),
-    "unknown field": (GOOD.replace("duration = 0.001", "duration = 0.001\ncolour = 1"), "colour", "unknown field"),
+    "unknown field": (
+        GOOD.replace("duration = 0.001", "duration = 0.001\ncolour = 1"),
+        "colour",
+        "unknown field",
+    ),
     "wrong type": (GOOD.replace("duration = 0.001", 'duration = "long"'), "duration", "must be a number"),
     "vector type": (GOOD.replace("position = [0.0, 0.05]", "position = [0.0]"), "bodies[0].position", "two"),
     "non-positive size": (GOOD.replace("a = 0.01", "a = 0.0"), "bodies[0].a", "must be positive"),
-    "non-positive density": (GOOD.replace("density = 2650.0", "density = -1.0"), "bodies[0].density", "positive"),
-    "restitution above 1": (GOOD.replace("restitution = 0.8", "restitution = 1.5"), "contact.restitution", "(0, 1]"),
-    "restitution zero": (GOOD.replace("restitution = 0.8", "restitution = 0.0"), "contact.restitution", "(0, 1]"),
+    "non-positive density": (
+        GOOD.replace("density = 2650.0", "density = -1.0"),
+        "bodies[0].density",
+        "positive",
+    ),
+    "restitution above 1": (
+        GOOD.replace("restitution = 0.8", "restitution = 1.5"),
+        "contact.restitution",
+        "(0, 1]",
+    ),
+    "restitution zero": (
+        GOOD.replace("restitution = 0.8", "restitution = 0.0"),
+        "contact.restitution",
+        "(0, 1]",
+    ),
     "NaN": (GOOD.replace("stiffness = 1.0e7", "stiffness = nan"), "contact.stiffness", "finite"),
-    "unknown shape": (GOOD.replace('shape = "circle"', 'shape = "triangle"'), "bodies[0].shape", "must be one of"),
-    "zero wall normal": (GOOD.replace("normal = [0.0, 1.0]", "normal = [0.0, 0.0]"), "walls[0].normal", "zero length"),
+    "unknown shape": (
+        GOOD.replace('shape = "circle"', 'shape = "triangle"'),
+        "bodies[0].shape",
+        "must be one of",
+    ),
+    "zero wall normal": (
+        GOOD.replace("normal = [0.0, 1.0]", "normal = [0.0, 0.0]"),
+        "walls[0].normal",
+        "zero length",
+    ),
     "dt above limit": (GOOD.replace("dt = 1.0e-6", "dt = 1.0e-3"), "dt", "stability limit"),
-    "overlap at start": (GOOD + textwrap.dedent("""
+    "overlap at start": (
+        GOOD
+        + textwrap.dedent("""
         [[bodies]]
         shape = "circle"
         a = 0.01
         density = 2650.0
         position = [0.015, 0.05]
-        """), "bodies[0] and bodies[1]", "overlap"),
-    "inside a wall": (GOOD.replace("position = [0.0, 0.05]", "position = [0.0, 0.005]"), "bodies[0].position",
-                      "inside wall"),
-    "rectangle with a body": (GOOD + textwrap.dedent("""
+        """),
+        "bodies[0] and bodies[1]",
+        "overlap",
+    ),
+    "inside a wall": (
+        GOOD.replace("position = [0.0, 0.05]", "position = [0.0, 0.005]"),
+        "bodies[0].position",
+        "inside wall",
+    ),
+    "rectangle with a body": (
+        GOOD
+        + textwrap.dedent("""
         [[bodies]]
         shape = "rectangle"
         a = 0.01
         b = 0.005
         density = 2650.0
         position = [0.1, 0.05]
-        """), "bodies[1] and bodies[0]", "rectangle"),
-    "bad damping mass": (GOOD.replace("restitution = 0.8", 'restitution = 0.8\ndamping_mass = "heavy"'),
-                         "contact.damping_mass", "must be one of"),
+        """),
+        "bodies[1] and bodies[0]",
+        "rectangle",
+    ),
+    "bad damping mass": (
+        GOOD.replace("restitution = 0.8", 'restitution = 0.8\ndamping_mass = "heavy"'),
+        "contact.damping_mass",
+        "must be one of",
+    ),
     "not TOML": ("duration = = 1", "file", "not valid TOML"),
     "no bodies": (GOOD.split("[[bodies]]")[0], "bodies", "no bodies"),
     "circle with b": (GOOD.replace("a = 0.01", "a = 0.01\nb = 0.02"), "bodies[0].b", "circle"),
@@ -81,7 +121,9 @@ def test_bad_input(label, tmp_path, capsys):
 
 
 def test_bad_csv_bodies(tmp_path, capsys):
-    (tmp_path / "bodies.csv").write_text("shape,a,b,density,x,y,angle,vx,vy,spin\nellipse,0.01,0.005,2650,0,x,0,0,0,0\n")
+    (tmp_path / "bodies.csv").write_text(
+        "shape,a,b,density,x,y,angle,vx,vy,spin\nellipse,0.01,0.005,2650,0,x,0,0,0,0\n"
+    )
     path = tmp_path / "case.toml"
     path.write_text('bodies_csv = "bodies.csv"\n' + GOOD.split("[[bodies]]")[0])
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2

@@ -27,18 +27,28 @@ def test_central_rebound_equals_restitution(make_case, shape, angle, e):
     """Circles and axis-aligned ellipses: vy⁺/v0 = e within 0.5 % at the default dt (T_c/50). Gravity is off:
     during a contact of T_c ≈ 1 ms it would change vy by g·T_c ≈ 1 % of v0 = 1 m/s."""
     a = 0.01 if shape == "circle" else 0.014142135623730952
-    case = make_case(shape=shape, a=a, angle=angle, restitution=e, height=1e-4, duration=0.004,
-                     velocity=(0.0, -1.0), gravity=(0.0, 0.0))
+    case = make_case(
+        shape=shape,
+        a=a,
+        angle=angle,
+        restitution=e,
+        height=1e-4,
+        duration=0.004,
+        velocity=(0.0, -1.0),
+        gravity=(0.0, 0.0),
+    )
     imp = first_impact(run(case))
     ratio = -imp["post"]["vy"] / imp["pre"]["vy"]
-    print(f"{shape} {angle}°, e = {e}: vy+/v0 = {ratio:.6f} (error {ratio / e - 1:+.4%}), "
-          f"vx+ = {imp['post']['vx']:.2e}, w+ = {imp['post']['omega']:.2e}")
+    print(
+        f"{shape} {angle}°, e = {e}: vy+/v0 = {ratio:.6f} (error {ratio / e - 1:+.4%}), "
+        f"vx+ = {imp['post']['vx']:.2e}, w+ = {imp['post']['omega']:.2e}"
+    )
     assert ratio == pytest.approx(e, rel=5e-3)
     assert abs(imp["post"]["vx"]) < 1e-9 and abs(imp["post"]["omega"]) < 1e-6
 
 
 def rigid_frictionless_drop(a, b, theta, v0, e):
-    """Rigid-body impact of an ellipse on a frictionless floor (REFERENCE_NOTES), written out independently."""
+    """Rigid-body impact of an ellipse on a frictionless floor (REFERENCE_NOTES), written out here."""
     h = math.sqrt(a * a * math.sin(theta) ** 2 + b * b * math.cos(theta) ** 2)
     d = -(a * a - b * b) * math.sin(theta) * math.cos(theta) / h
     k2 = (a * a + b * b) / 4.0
@@ -53,8 +63,17 @@ def test_tilted_frictionless_impact_matches_rigid_body(make_case, ratio, e):
     theory, at a stiffness where the overlap stays below 1 % of b."""
     r = 0.01
     a, b = r * math.sqrt(ratio), r / math.sqrt(ratio)
-    case = make_case(a=a, b=b, angle=30.0, restitution=e, stiffness=1e9, height=2e-4, duration=0.004,
-                     velocity=(0.0, -1.0), gravity=(0.0, 0.0))
+    case = make_case(
+        a=a,
+        b=b,
+        angle=30.0,
+        restitution=e,
+        stiffness=1e9,
+        height=2e-4,
+        duration=0.004,
+        velocity=(0.0, -1.0),
+        gravity=(0.0, 0.0),
+    )
     result = run(case)
     imp = first_impact(result)
     v0 = -imp["pre"]["vy"]
@@ -64,7 +83,9 @@ def test_tilted_frictionless_impact_matches_rigid_body(make_case, ratio, e):
     errors = {k: abs(imp["post"][k] - theory[k]) / (v0 / b if k == "omega" else v0) for k in theory}
     print(f"a/b = {ratio}, e = {e}: v0 = {v0:.5f} m/s, max overlap {overlap / b:.3%} of b")
     for k in theory:
-        print(f"  {k:5s} core {imp['post'][k]:+.6f} theory {theory[k]:+.6f} error {errors[k]:.2e} (v0-scaled)")
+        print(
+            f"  {k:5s} core {imp['post'][k]:+.6f} theory {theory[k]:+.6f} error {errors[k]:.2e} (v0-scaled)"
+        )
     assert overlap < 0.01 * b
     assert max(errors.values()) < 0.01
 
@@ -81,8 +102,10 @@ def test_two_ellipse_collision_conserves_momentum():
     l0, l1 = angular_momentum(start), angular_momentum(end)
     scale = float(np.sum(start.mass * np.hypot(*start.vel.T)))
     spins = [f["omega"] for f in result.final]
-    print(f"momentum {p0} -> {p1} (drift {np.abs(p1 - p0).max() / scale:.2e} of sum m|v|); "
-          f"angular momentum {l0:.6e} -> {l1:.6e}; spins after {spins}")
+    print(
+        f"momentum {p0} -> {p1} (drift {np.abs(p1 - p0).max() / scale:.2e} of sum m|v|); "
+        f"angular momentum {l0:.6e} -> {l1:.6e}; spins after {spins}"
+    )
     assert len([i for i in result.impacts if i["other"].startswith("body")]) == 2
     assert np.abs(p1 - p0).max() < 1e-12 * scale
     assert abs(l1 - l0) < 1e-12 * scale * 0.05
@@ -105,8 +128,15 @@ def test_energy_conserved_to_second_order(make_case):
         worst = 0.0
         for phase in (0.1, 0.3, 0.5, 0.7, 0.9):
             gap = (10 + phase) * v0 * dt
-            case = make_case(angle=30.0, restitution=1.0, gravity=(0.0, 0.0), velocity=(0.0, -v0), height=gap,
-                             duration=gap / v0 + 3 * tc, dt=dt)
+            case = make_case(
+                angle=30.0,
+                restitution=1.0,
+                gravity=(0.0, 0.0),
+                velocity=(0.0, -v0),
+                height=gap,
+                duration=gap / v0 + 3 * tc,
+                dt=dt,
+            )
             result = run(case)
             total = result.energy["total"]
             worst = max(worst, np.abs(total - total[0]).max() / result.energy["kinetic"][0])

@@ -47,10 +47,14 @@ def test_closed_forms_against_ode(zeta):
         return k * y[0] + c * y[1] if t > 1e-9 / w0 else 1.0
 
     force_zero.terminal, force_zero.direction = True, -1
-    sol = solve_ivp(rhs, (0, 50 / w0), [0.0, v0], events=force_zero, rtol=1e-11, atol=1e-14, max_step=0.01 / w0)
+    sol = solve_ivp(
+        rhs, (0, 50 / w0), [0.0, v0], events=force_zero, rtol=1e-11, atol=1e-14, max_step=0.01 / w0
+    )
     t_end, v_end = sol.t_events[0][0], sol.y_events[0][0][1]
-    print(f"zeta {zeta}: e ode {-v_end / v0:.9f} closed {clipped_restitution(zeta):.9f}; "
-          f"t ode {t_end:.9e} closed {clipped_duration(zeta, w0):.9e}")
+    print(
+        f"zeta {zeta}: e ode {-v_end / v0:.9f} closed {clipped_restitution(zeta):.9f}; "
+        f"t ode {t_end:.9e} closed {clipped_duration(zeta, w0):.9e}"
+    )
     assert -v_end / v0 == pytest.approx(clipped_restitution(zeta), rel=1e-6)
     assert t_end == pytest.approx(clipped_duration(zeta, w0), rel=1e-6)
 

@@ -23,7 +23,8 @@ from edem.errors import CaseError
 
 DEFAULT_PATH = Path(__file__).with_name("tolerances.toml")
 INFO_STATUSES = ("info", "not comparable")
-_FIELDS = {"cases", "metric", "engines", "rtol", "atol", "reason", "bias", "status"}
+REFERENCES = ("analytic", "analytic-translational", "edem")
+_FIELDS = {"cases", "metric", "engines", "rtol", "atol", "reason", "bias", "status", "reference"}
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,7 @@ class Tolerance:
     reason: str
     bias: float = 0.0
     status: str | None = None
+    reference: str | None = None
     index: int = 0
 
     def matches(self, case: str, metric: str, engine: str) -> bool:
@@ -114,12 +116,15 @@ def _entry(path, k: int, entry) -> Tolerance:
     status = entry.get("status")
     if status is not None and status not in INFO_STATUSES:
         raise CaseError(path, field + "status", f"must be one of {INFO_STATUSES}, got {status!r}")
+    reference = entry.get("reference")
+    if reference is not None and reference not in REFERENCES:
+        raise CaseError(path, field + "reference", f"must be one of {REFERENCES}, got {reference!r}")
     default = 0.0 if status else None
     rtol, atol = _number(path, field, entry, "rtol", default), _number(path, field, entry, "atol", default)
     if rtol < 0 or atol < 0:
         raise CaseError(path, field + ("rtol" if rtol < 0 else "atol"), "must not be negative")
     return Tolerance(rtol=rtol, atol=atol, bias=_number(path, field, entry, "bias", 0.0), status=status,
-                     index=k, **texts)
+                     reference=reference, index=k, **texts)
 
 
 def load_tolerances(path=DEFAULT_PATH) -> ToleranceTable:
@@ -138,3 +143,47 @@ def load_tolerances(path=DEFAULT_PATH) -> ToleranceTable:
     if not isinstance(raw, list) or not raw:
         raise CaseError(path, "tolerance", "no [[tolerance]] entries")
     return ToleranceTable([_entry(path, k, e) for k, e in enumerate(raw)], path)
+
+
+PASSING = ("pass", "explained")
+FAILING = ("fail", "error")
+
+
+@dataclass
+class Row:
+    """One check: ``engine``'s ``value`` of ``metric`` on ``case`` against ``reference`` from ``source``."""
+
+    case: str
+    metric: str
+    unit: str
+    engine: str
+    value: float | None
+    reference: float | None
+    source: str
+    tolerance: Tolerance | None
+    status: str
+    message: str = ""
+    scale: float = 1.0
+
+    @property
+    def abs_error(self) -> float | None:
+        if self.value is None or self.reference is None:
+            return None
+        return abs(self.value - self.reference)
+
+    @property
+    def rel_error(self) -> float | None:
+        """(value − ref)/|ref|, signed; None at a zero reference."""
+        if self.abs_error is None or self.reference == 0.0:
+            return None
+        return (self.value - self.reference) / abs(self.reference)
+
+
+def judge(value: float, reference: float, tolerance: Tolerance, scale: float = 1.0) -> str:
+    """"pass", "explained" (within the tolerance around a predicted bias), "fail", or the entry's own
+    status for a row that is only reported."""
+    if tolerance.status:
+        return tolerance.status
+    if not within(value, reference, tolerance.rtol, tolerance.atol, scale, tolerance.bias):
+        return "fail"
+    return "explained" if tolerance.bias else "pass"

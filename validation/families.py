@@ -8,7 +8,7 @@ and what changed.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -107,3 +107,200 @@ def translational_dashpot_restitution(case, analytic) -> float:
 def with_restitution(case, restitution: float):
     return replace(case, name=f"{case.name}@e{restitution:.4f}",
                    contact=replace(case.contact, restitution=restitution))
+
+
+# --- convergence families -------------------------------------------------------------------------------
+
+FAMILY_CASE = "drop_ar20_mu00"
+"""The seed case every family refines, shortened to its first impact (a/b = 2, tilt 30°, frictionless)."""
+
+
+@dataclass(frozen=True)
+class Family:
+    """One resolution knob turned over ``values``: ``member(first_impact_case, value)`` gives the (engine spec,
+    case) of a run, ``spacing(value)`` its resolution h (smaller is finer); the error of ``metric`` against
+    the ``reference`` ("analytic", "analytic-translational" or "finest": a run at ``reference_value``) is fitted
+    as C·h^p. ``min_order``: the check asks p ≥ min_order and the finest run better than the coarsest; None
+    checks only the latter (a convergence known not to be monotone)."""
+
+    name: str
+    title: str
+    engine: str
+    parameter: str
+    values: tuple
+    member: object
+    spacing: object
+    spacing_label: str
+    metric: str
+    expected_order: float
+    min_order: float | None
+    reference: str
+    reason: str
+    reference_value: float | None = None
+
+    def jobs(self, base) -> list[tuple[object, str, object]]:
+        """(value, engine spec, case) of every member, the finest-run reference last if there is one."""
+        values = self.values + ((self.reference_value,) if self.reference == "finest" else ())
+        return [(v, *self.member(base, v)) for v in values]
+
+
+FAMILIES = (
+    Family("pymunk-N", "pymunk: ellipse as an N-gon", "pymunk", "N", (8, 16, 32, 64, 128),
+           lambda seed, n: (f"pymunk:{n}", first_impact(seed)), lambda n: 1.0 / n, "1/N", "impact1_restitution",
+           1.0, 0.5, "analytic",
+           "the contact vertex lies up to π/N (in the ellipse's parameter) from the true support point, so the "
+           "lever arm d, which vy+ depends on most, is off by O(1/N), erratic in N; the 1/N² of the polygon's "
+           "corners enters only the area and inertia, which the adapter takes from the true ellipse"),
+    Family("yade-clump-n", "YADE: ellipse as a clump of n inscribed spheres", "yade-clump", "n",
+           (3, 5, 9, 17, 33), lambda seed, n: (f"yade-clump:{n}", first_impact(seed)), lambda n: 1.0 / n, "1/n",
+           "impact1_omega", 1.0, None, "analytic-translational",
+           "the clump's contact sphere and its normal move with n and the surface stays bumpy: convergence to "
+           "the ellipse is not monotone (notes), so only the finest against the coarsest is checked; the "
+           "reference is the analytic impact at e' (YADE sizes the dashpot with the translational mass)"),
+    Family("edem-dt", "the core: time step dt = T_c/s", "edem", "T_c/dt", (10, 20, 50, 100, 200),
+           lambda seed, s: ("edem", with_dt(first_impact(seed), s)), lambda s: 1.0 / s, "dt/T_c",
+           "impact1_restitution", 1.0, 0.5, "finest",
+           "the dashpot's restitution is first-order accurate in dt (notes: +0.096 at T_c/5, +0.006 at T_c/50 "
+           "for e = 0.5); measured against the core at T_c/2000, since the rigid limit differs by the "
+           "finite-stiffness error", reference_value=2000),
+    Family("edem-k", "the core: stiffness k_n at dt = T_c/500", "edem", "k_n (N/m per m)",
+           (1e6, 3e6, 1e7, 3e7, 1e8), lambda seed, k: ("edem", first_impact(with_dt(with_stiffness(seed, k), 500))),
+           lambda k: 1.0 / k, "1/k_n", "impact1_omega", 0.5, 0.3, "analytic",
+           "the ellipse turns during the contact, whose duration ∝ k^-1/2, moving the lever arm: error ∝ k^-1/2 "
+           "against the rigid impact; dt = T_c/500 keeps the dt error (erratic in where the impact falls in a "
+           "step) below it"),
+)
+QUICK_FAMILY = replace(FAMILIES[0], values=(8, 16, 32))
+"""The one family of ``--quick``: three pymunk polygons, each a few hundred steps."""
+
+
+@dataclass
+class FamilyResult:
+    family: Family
+    reference: float | None
+    reference_source: str
+    rows: list[dict]
+    """Per member: value, h, the metric's value, its absolute error (None where the run failed)."""
+    order: float | None
+    status: str
+    message: str
+
+
+def evaluate_family(family: Family, measured: dict, reference: float | None, source: str) -> FamilyResult:
+    """Errors, the fitted order and the check, from ``measured``: value -> (status, metric value or None)."""
+    rows = []
+    for v in family.values:
+        status, value = measured[v]
+        error = abs(value - reference) if value is not None and reference is not None else None
+        rows.append({"value": v, "h": family.spacing(v), "metric": value, "error": error, "status": status})
+    bad = sorted({r["status"] for r in rows if r["status"] != "ok"})
+    if bad or reference is None:
+        status = bad[0] if bad else "error"
+        return FamilyResult(family, reference, source, rows, None, status,
+                            "runs " + ", ".join(bad) if bad else "no reference value")
+    h = np.array([r["h"] for r in rows])
+    err = np.array([r["error"] for r in rows])
+    if np.any(err <= 0.0):
+        return FamilyResult(family, reference, source, rows, None, "error", "an error of exactly 0 cannot be fitted")
+    order = float(np.polyfit(np.log(h), np.log(err), 1)[0])
+    finer = err[-1] < err[0]
+    fast = family.min_order is None or order >= family.min_order
+    need = "finest error < coarsest" + ("" if family.min_order is None else f", order ≥ {family.min_order:g}")
+    message = (f"fitted order {order:.2f} (expected {family.expected_order:g}); finest {err[-1]:.3g} vs coarsest "
+               f"{err[0]:.3g}; check: {need}")
+    return FamilyResult(family, reference, source, rows, order, "pass" if finer and fast else "fail", message)
+
+
+# --- the tilt sweep -------------------------------------------------------------------------------------
+
+TILT_CASE = "drop_ar20_mu00"
+TILTS = (0, 15, 30, 45, 60, 75, 90)
+TILT_METRICS = ("impact1_restitution", "impact1_omega")
+TILT_ENGINES = ("edem", "analytic", "pymunk", "yade-clump")
+TILT_SKIPPED = ("yade-circle: the equal-area circle is shape-blind, its first impact is the same at every tilt "
+                "(vy+/v0 = e, ω = 0), and at most tilts it would start inside the floor a first-impact case "
+                "leaves just below the ellipse")
+CURVE_STEP = 1.0
+"""Degrees between the points of the analytic curves drawn in the tilt plot."""
+
+
+def tilt_curves(seed, run_analytic) -> dict[str, np.ndarray]:
+    """The analytic curves of the sweep: tilt (deg), vy+/v0 and ω at the case's e and at YADE's e'."""
+    rows = []
+    for deg in np.arange(0.0, 90.0 + 0.5 * CURVE_STEP, CURVE_STEP):
+        case = tilted(seed, float(deg))
+        rigid = run_analytic(case)
+        soft = run_analytic(with_restitution(case, translational_dashpot_restitution(case, rigid)))
+        rows.append([deg] + [r.impacts[0]["post"]["vy"] / -r.impacts[0]["pre"]["vy"] for r in (rigid, soft)]
+                    + [r.impacts[0]["post"]["omega"] for r in (rigid, soft)])
+    data = np.array(rows)
+    return {"tilt": data[:, 0], "restitution": data[:, 1], "restitution_translational": data[:, 2],
+            "omega": data[:, 3], "omega_translational": data[:, 4]}
+
+
+# --- the seed's claims ----------------------------------------------------------------------------------
+
+NOISE = 0.05
+"""A claimed difference must exceed 5% (relative to the larger value): the core's frictionless first-impact
+spin is within 0.5% of theory and its dt error at T_c/50 is ~1e-3, so 5% is ten times the numerical error."""
+
+
+@dataclass(frozen=True)
+class Claim:
+    """``kind``: "differ" (the two cases' values differ by more than NOISE, every metric), "between" (the
+    middle case's value lies strictly between the other two's) or "outside" (it does not)."""
+
+    text: str
+    kind: str
+    cases: tuple[str, ...]
+    metrics: tuple[str, ...]
+
+
+CLAIMS = (
+    Claim("The first impact depends on the aspect ratio (μ = 0): a/b = 1.5 and 2.0 differ by more than 5% in "
+          "post-impact spin, apparent restitution and first rebound height", "differ",
+          ("drop_ar15_mu00", "drop_ar20_mu00"), ("impact1_omega", "impact1_restitution", "bounce1_height")),
+    Claim("The first impact depends on the aspect ratio (μ = 0.5): the same three quantities differ by more "
+          "than 5%", "differ", ("drop_ar15_mu05", "drop_ar20_mu05"),
+          ("impact1_omega", "impact1_restitution", "bounce1_height")),
+    Claim("The first impact depends on friction (a/b = 2.0): μ = 0 and 0.5 differ by more than 5% in post-impact "
+          "vx, spin, apparent restitution and first rebound height", "differ", ("drop_ar20_mu00", "drop_ar20_mu05"),
+          ("impact1_vx", "impact1_omega", "impact1_restitution", "bounce1_height")),
+    Claim("The first impact depends on friction (a/b = 1.5): the same four quantities differ by more than 5%",
+          "differ", ("drop_ar15_mu00", "drop_ar15_mu05"),
+          ("impact1_vx", "impact1_omega", "impact1_restitution", "bounce1_height")),
+    Claim("The ellipse behaves between the circle and the rectangle: its horizontal travel and total rotation "
+          "lie between theirs", "between", ("launch_circle", "launch_ellipse", "launch_rectangle"),
+          ("travel_x", "rotation")),
+    Claim("So do its first-impact vx and apparent restitution", "between",
+          ("launch_circle", "launch_ellipse", "launch_rectangle"), ("impact1_vx", "impact1_restitution")),
+    Claim("But not its first-impact spin and first rebound height: the ellipse's lie outside the range of the "
+          "circle's and the rectangle's", "outside", ("launch_circle", "launch_ellipse", "launch_rectangle"),
+          ("impact1_omega", "bounce1_height")),
+)
+
+
+def relative_difference(x: float, y: float) -> float:
+    return abs(x - y) / max(abs(x), abs(y)) if max(abs(x), abs(y)) > 0.0 else 0.0
+
+
+def evaluate_claim(claim: Claim, values: dict) -> tuple[bool | None, str]:
+    """Whether the claim holds for one engine's ``values`` (case -> metric -> value), and the measurements;
+    None when a value is missing."""
+    try:
+        got = [[values[c][m] for c in claim.cases] for m in claim.metrics]
+    except KeyError as exc:
+        return None, f"not measured: {exc.args[0]}"
+    parts, holds = [], True
+    for m, vals in zip(claim.metrics, got, strict=True):
+        shown = " / ".join(f"{v:.4g}" for v in vals)
+        if claim.kind == "differ":
+            rel = relative_difference(*vals)
+            ok = rel > NOISE
+            shown += f" ({rel:.0%})"
+        else:
+            inside = min(vals[0], vals[2]) < vals[1] < max(vals[0], vals[2])
+            ok = inside if claim.kind == "between" else not inside
+        holds &= ok
+        parts.append(f"{m} {shown}{'' if ok else ' ✗'}")
+    return holds, "; ".join(parts)

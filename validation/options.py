@@ -5,8 +5,11 @@ from __future__ import annotations
 
 def add_validate_arguments(p) -> None:
     p.add_argument("--cases", default="*", help="glob of case names in validation/cases (default: all)")
-    p.add_argument("--engines", default="edem,analytic,pymunk,yade-circle,yade-clump",
-                   help="comma-separated engine specs (default: all)")
+    p.add_argument(
+        "--engines",
+        default="edem,analytic,pymunk,yade-circle,yade-clump",
+        help="comma-separated engine specs (default: all)",
+    )
     p.add_argument("--out", default="reports", help="report folder (default: reports/)")
     p.add_argument("--quick", action="store_true", help="the CI subset (a few minutes on two cores)")
     p.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
@@ -14,6 +17,8 @@ def add_validate_arguments(p) -> None:
     p.add_argument("--update-gold", action="store_true", help="rewrite validation/gold from this run")
     p.add_argument("--allow-missing", action="store_true", help="missing engines do not fail the run")
     p.add_argument("--dask-scheduler", default=None, help="run on a Dask cluster at this address")
+    p.add_argument("--tolerances", default=None,
+                   help="tolerances file (default: validation/tolerances.toml)")
 
 
 def add_bench_arguments(p) -> None:

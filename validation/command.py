@@ -1,0 +1,372 @@
+"""``edem validate``: every case in every engine, the convergence families, the tilt sweep and the seed's
+claims, checked against their references within ``validation/tolerances.toml``, and the report.
+
+Exit status: 0 when every check is within tolerance, 1 when any is not (each failure on stderr) or an engine
+is missing (unless ``--allow-missing``); bad input raises an EdemError whose message starts with the option
+(or a CaseError naming the file and field), which ``edem.cli`` turns into exit status 2.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from edem.case import load_case
+from edem.engines import engine_label, parse_engine, run_engine
+from edem.errors import EdemError
+from edem.timestep import default_dt
+
+from . import families, gold, metrics, report
+from .compare import FAILING, Row, judge, load_tolerances
+from .runner import Job, run_jobs
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES_DIR = Path(__file__).with_name("cases")
+QUICK_CASES = ("drop_ar20_mu00", "drop_ar20_mu05", "collide_headon")
+"""The ``--quick`` subset: a frictionless and a frictional drop and a two-body collision."""
+REFERENCE_SOURCES = {
+    "analytic": "analytic (rigid-body impact theory)",
+    "analytic-translational": "analytic at e' (dashpot sized with the translational mass)",
+    "edem": "edem (the core)",
+    "exact": "exact (conservation law)",
+}
+
+
+@dataclass
+class Plan:
+    """What a run will do, checked before anything runs."""
+
+    cases: list
+    engines: list[str]
+    jobs: list[Job]
+    tolerances: object
+    rows: list[tuple]  # (case, metric name, engine label): every check of the per-case tables
+    families: list
+    family_jobs: dict  # family name -> {value: (case name, engine label)}
+    tilt_cases: list
+    workers: int
+    out: Path
+    quick: bool
+
+
+@dataclass
+class Evaluation:
+    plan: Plan
+    outcomes: dict  # (case name, engine label) -> Outcome
+    measured: dict  # (case name, engine label) -> {metric: value}
+    rows: list[Row]
+    family_results: list
+    claims: list[dict]
+    tilt_curves: dict | None
+    header: dict
+    wall_time_s: float = 0.0
+    notes: list[str] = field(default_factory=list)
+
+
+def _select_cases(pattern: str, quick: bool) -> list:
+    paths = sorted(CASES_DIR.glob("*.toml"))
+    names = [p.stem for p in paths]
+    chosen = [p for p in paths if fnmatch.fnmatchcase(p.stem, pattern) and (not quick or p.stem in QUICK_CASES)]
+    if not chosen:
+        scope = " in the --quick subset" if quick else ""
+        raise EdemError(f"--cases: {pattern!r} matches no case{scope} in {CASES_DIR} (known: {', '.join(names)})")
+    return [load_case(p) for p in chosen]
+
+
+def _select_engines(text: str) -> list[str]:
+    specs = [s.strip() for s in text.split(",") if s.strip()]
+    if not specs:
+        raise EdemError("--engines: no engine given")
+    labels = {}
+    for spec in specs:
+        try:
+            labels.setdefault(engine_label(*parse_engine(spec)), spec)
+        except EdemError as exc:
+            raise EdemError(f"--engines: {exc}".replace("--engine: ", "")) from None
+    return list(labels)
+
+
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise EdemError(f"--out: {out} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / "index.md").exists():
+        raise EdemError(f"--out: {out} holds files but no report (no index.md); refusing to replace it")
+
+
+def plan_run(args) -> Plan:
+    """Check every option and build the job list; EdemError naming the option on bad input."""
+    workers = (os.cpu_count() or 1) if args.workers is None else args.workers
+    if workers < 1:
+        raise EdemError(f"--workers: must be at least 1, got {workers}")
+    if not (math.isfinite(args.tolerance_scale) and args.tolerance_scale > 0):
+        raise EdemError(f"--tolerance-scale: must be a positive number, got {args.tolerance_scale}")
+    cases = _select_cases(args.cases, args.quick)
+    engines = _select_engines(args.engines)
+    if args.update_gold and (args.quick or "edem" not in engines or args.cases != "*"):
+        raise EdemError("--update-gold: needs a full run of the core on every case (no --quick, --cases '*', "
+                        "edem among --engines)")
+    out = Path(args.out)
+    _check_out(out)
+    tolerances = load_tolerances(args.tolerances) if args.tolerances else load_tolerances()
+    names = {parse_engine(e)[0]: e for e in engines}
+    jobs, rows = [], []
+    for case in cases:
+        groups = metrics.groups_for(case)
+        jobs += [Job(case, e, groups) for e in engines]
+        rows += [(case.name, m, e) for m in metrics.metric_names(case, groups) for e in engines if e != "analytic"]
+    seed = {c.name: c for c in cases}
+    tilt_cases = []
+    if families.TILT_CASE in seed and not args.quick:
+        tilt_cases = [families.tilted(seed[families.TILT_CASE], d) for d in families.TILTS]
+        tilt_engines = [names[n] for n in families.TILT_ENGINES if n in names]
+        jobs += [Job(c, e, metrics.FIRST_IMPACT) for c in tilt_cases for e in tilt_engines]
+        rows += [(c.name, m, e) for c in tilt_cases for m in families.TILT_METRICS for e in tilt_engines
+                 if e != "analytic"]
+    chosen = ([families.QUICK_FAMILY] if args.quick else list(families.FAMILIES)) \
+        if families.FAMILY_CASE in seed else []
+    chosen = [f for f in chosen if f.engine in names]
+    family_jobs = {}
+    for fam in chosen:
+        members = {}
+        for value, spec, case in fam.jobs(seed[families.FAMILY_CASE]):
+            jobs.append(Job(case, spec, metrics.FIRST_IMPACT))
+            members[value] = (case.name, engine_label(*parse_engine(spec)))
+        if fam.reference != "finest":
+            base = families.first_impact(seed[families.FAMILY_CASE])
+            jobs.append(Job(base, "analytic", metrics.FIRST_IMPACT))
+            members["reference"] = (base.name, "analytic")
+        family_jobs[fam.name] = members
+    tolerances.check_coverage(rows)
+    return Plan(cases, engines, _unique(jobs), tolerances, rows, chosen, family_jobs, tilt_cases, workers, out,
+                args.quick)
+
+
+def _unique(jobs: list[Job]) -> list[Job]:
+    seen, out = set(), []
+    for job in jobs:
+        if job.key not in seen:
+            seen.add(job.key)
+            out.append(job)
+    return out
+
+
+class References:
+    """Reference values of a (case, metric): the analytic engine's, the analytic engine's at YADE's e'
+    (run here, in this process: it is a closed form), the core's, or a conservation law's exact value."""
+
+    def __init__(self, cases: dict, measured: dict, outcomes: dict):
+        self.cases, self.measured, self.outcomes = cases, measured, outcomes
+        self.translational: dict[str, dict] = {}
+
+    def _analytic_translational(self, case_name: str) -> dict:
+        if case_name not in self.translational:
+            outcome = self.outcomes.get((case_name, "analytic"))
+            values = {}
+            if outcome is not None and outcome.status == "ok":
+                case = self.cases[case_name]
+                e = families.translational_dashpot_restitution(case, outcome.result)
+                shifted = families.with_restitution(case, e)
+                values = metrics.extract(case, run_engine("analytic", shifted), metrics.groups_for(case), True)
+                values["e_prime"] = e
+            self.translational[case_name] = values
+        return self.translational[case_name]
+
+    def get(self, case: str, metric: str, kind: str | None) -> tuple[float | None, str]:
+        """(value, source); value None with the reason as source when there is none."""
+        spec = metrics.METRICS[metric]
+        if kind is None:
+            kind = "exact" if spec.exact is not None else "analytic" if spec.closed_form else "edem"
+        if kind == "exact":
+            return spec.exact, REFERENCE_SOURCES["exact"]
+        if kind == "analytic-translational":
+            values = self._analytic_translational(case)
+            if metric in values:
+                return values[metric], f"analytic at e' = {values['e_prime']:.4f} (YADE's dashpot, translational mass)"
+            kind = "analytic"
+        if kind == "analytic":
+            value = self.measured.get((case, "analytic"), {}).get(metric)
+            if value is not None:
+                return value, REFERENCE_SOURCES["analytic"]
+            outcome = self.outcomes.get((case, "analytic"))
+            why = "no closed form" if outcome is None or outcome.status == "ok" else f"analytic {outcome.status}"
+            value = self.measured.get((case, "edem"), {}).get(metric)
+            return value, f"edem (the core; {why})" if value is not None else f"none ({why}; the core gave none)"
+        value = self.measured.get((case, "edem"), {}).get(metric)
+        return value, REFERENCE_SOURCES["edem"] if value is not None else "none (the core gave none)"
+
+
+def _row(plan, refs, outcomes, measured, case, metric, engine, scale) -> Row:
+    tol = plan.tolerances.lookup(case, metric, engine)
+    unit = metrics.METRICS[metric].unit
+    outcome = outcomes.get((case, engine))
+    if outcome is None or outcome.status != "ok":
+        status = outcome.status if outcome is not None else "error"
+        return Row(case, metric, unit, engine, None, None, "", tol, status,
+                   outcome.message if outcome is not None else "not run", scale)
+    ref, source = refs.get(case, metric, tol.reference)
+    value = measured[(case, engine)].get(metric)
+    if ref is None:
+        return Row(case, metric, unit, engine, value, None, source, tol, tol.status or "error", "no reference", scale)
+    if value is None:
+        return Row(case, metric, unit, engine, None, ref, source, tol, tol.status or "fail",
+                   "not measured (the run shows no such event)", scale)
+    return Row(case, metric, unit, engine, value, ref, source, tol, judge(value, ref, tol, scale), "", scale)
+
+
+def _family_results(plan, outcomes, measured, refs) -> list:
+    results = []
+    for fam in plan.families:
+        members = plan.family_jobs[fam.name]
+        got = {}
+        for value in fam.values:
+            key = members[value]
+            outcome = outcomes[key]
+            got[value] = (outcome.status, measured.get(key, {}).get(fam.metric))
+        if fam.reference == "finest":
+            key = members[fam.reference_value]
+            ref = measured.get(key, {}).get(fam.metric)
+            source = f"{key[1]} at {fam.parameter} = {fam.reference_value:g}"
+        else:
+            ref, source = refs.get(members["reference"][0], fam.metric, fam.reference)
+        results.append(families.evaluate_family(fam, got, ref, source))
+    return results
+
+
+def _claims(plan, measured) -> list[dict]:
+    out = []
+    present = {c.name for c in plan.cases}
+    for claim in families.CLAIMS:
+        if not set(claim.cases) <= present:
+            continue
+        for engine in plan.engines:
+            values = {c: measured.get((c, engine), {}) for c in claim.cases}
+            holds, detail = families.evaluate_claim(claim, values)
+            if engine == "edem":
+                status = "pass" if holds else "fail" if holds is False else "error"
+            else:
+                status = "info"
+            verdict = {True: "holds", False: "does not hold", None: "not measured"}[holds]
+            out.append({"claim": claim.text, "engine": engine, "status": status, "verdict": verdict,
+                        "detail": detail})
+    return out
+
+
+def _git(*argv) -> str | None:
+    try:
+        done = subprocess.run(["git", *argv], cwd=ROOT, capture_output=True, text=True, timeout=10, check=False)
+    except OSError:
+        return None
+    return done.stdout.strip() if done.returncode == 0 else None
+
+
+def header(plan, outcomes) -> dict:
+    """Commit, date, versions, and each case's dt and stiffness."""
+    try:
+        import pymunk
+
+        pymunk_version, chipmunk = pymunk.version, pymunk.chipmunk_version
+    except ImportError:
+        pymunk_version = chipmunk = "missing"
+    yade = next((o.result.parameters.get("yade_version") for o in outcomes.values()
+                 if o.status == "ok" and o.job.engine.startswith("yade")), None)
+    if yade is None:
+        yade_status = [o.status for o in outcomes.values() if o.job.engine.startswith("yade")]
+        yade = "missing" if "missing" in yade_status else "not run"
+    commit = _git("rev-parse", "HEAD") or "none (no commit yet)"
+    dirty = _git("status", "--porcelain")
+    cases = []
+    for case in plan.cases:
+        core = outcomes.get((case.name, "edem"))
+        dt = core.result.dt if core is not None and core.status == "ok" else (case.dt or default_dt(case))
+        cases.append({"case": case.name, "dt": dt, "stiffness": case.contact.stiffness,
+                      "restitution": case.contact.restitution, "friction": case.contact.friction,
+                      "duration": case.duration})
+    return {"commit": commit, "uncommitted_changes": bool(dirty) if dirty is not None else None,
+            "date": datetime.now(UTC).isoformat(timespec="seconds"), "python": platform.python_version(),
+            "numpy": np.__version__, "pymunk": pymunk_version, "chipmunk": chipmunk, "yade": yade,
+            "engines": plan.engines, "quick": plan.quick, "workers": plan.workers, "cases": cases}
+
+
+def evaluate(plan: Plan, results, scale: float) -> Evaluation:
+    """Metrics, rows, families and claims from the runs' outcomes."""
+    outcomes = {o.job.key: o for o in results}
+    measured = {key: metrics.extract(o.job.case, o.result, o.job.groups, closed_form_only=key[1] == "analytic")
+                for key, o in outcomes.items() if o.status == "ok"}
+    cases = {o.job.case.name: o.job.case for o in results}
+    refs = References(cases, measured, outcomes)
+    rows = [_row(plan, refs, outcomes, measured, *triple, scale) for triple in plan.rows]
+    curves = None
+    if plan.tilt_cases:
+        curves = families.tilt_curves(next(c for c in plan.cases if c.name == families.TILT_CASE),
+                                      lambda case: run_engine("analytic", case))
+    return Evaluation(plan, outcomes, measured, rows, _family_results(plan, outcomes, measured, refs),
+                      _claims(plan, measured), curves, header(plan, outcomes))
+
+
+def _fmt(v) -> str:
+    return "—" if v is None else f"{v:.6g}"
+
+
+def failures(ev: Evaluation) -> list[str]:
+    """One line per failed check, naming what failed and by how much."""
+    lines = []
+    for r in ev.rows:
+        if r.status in FAILING:
+            tol = r.tolerance.describe(r.scale) if r.tolerance else ""
+            lines.append(f"{r.status.upper()} {r.case} {r.metric} [{r.engine}]: value {_fmt(r.value)} {r.unit}, "
+                         f"reference {_fmt(r.reference)} ({r.source}), |error| {_fmt(r.abs_error)}, tolerance "
+                         f"{tol}{': ' + r.message if r.message else ''}")
+    for f in ev.family_results:
+        if f.status in FAILING:
+            lines.append(f"{f.status.upper()} convergence {f.family.name}: {f.message}")
+    for c in ev.claims:
+        if c["status"] in FAILING:
+            lines.append(f"FAIL claim [{c['engine']}]: {c['claim']}: {c['detail']}")
+    return lines
+
+
+def summary(ev: Evaluation) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for status in [r.status for r in ev.rows] + [f.status for f in ev.family_results] + \
+            [c["status"] for c in ev.claims]:
+        counts[status] = counts.get(status, 0) + 1
+    return counts
+
+
+def main(args) -> int:
+    """Run ``edem validate`` with parsed ``args``; returns the exit status (bad input raises EdemError)."""
+    start = time.perf_counter()
+    plan = plan_run(args)
+    print(f"edem validate: {len(plan.jobs)} runs ({len(plan.cases)} cases × {len(plan.engines)} engines, "
+          f"{len(plan.families)} families, {len(plan.tilt_cases)} tilts) on "
+          f"{'Dask at ' + args.dask_scheduler if args.dask_scheduler else f'{plan.workers} workers'}", flush=True)
+    results = run_jobs(plan.jobs, plan.workers, args.dask_scheduler)
+    ev = evaluate(plan, results, args.tolerance_scale)
+    ev.wall_time_s = time.perf_counter() - start
+    ev.header["wall_time_s"] = ev.wall_time_s
+    bad, counts = failures(ev), summary(ev)
+    report.write(ev, plan.out, counts, bad)
+    if args.update_gold:
+        path = gold.update(ev)
+        print(f"edem validate: gold rewritten: {path} (previous values beside it)")
+    missing = sorted({o.job.engine for o in ev.outcomes.values() if o.status == "missing"})
+    for engine in missing:
+        message = next(o.message for o in ev.outcomes.values() if o.job.engine == engine and o.status == "missing")
+        print(f"edem validate: MISSING engine {engine}: {message}"
+              f"{'' if args.allow_missing else ' (its rows fail the run; --allow-missing accepts that)'}",
+              file=sys.stderr)
+    for line in bad:
+        print(line, file=sys.stderr)
+    print("edem validate: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+          + f" in {ev.wall_time_s:.0f} s -> {plan.out / 'index.md'}")
+    return 1 if bad or (missing and not args.allow_missing) else 0

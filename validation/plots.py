@@ -1,0 +1,112 @@
+"""The report's figures (matplotlib, Agg, PNG): trajectory overlays with residuals, energy histories,
+log-log convergence with the expected slope, and the tilt sweep. Each function writes one file and returns
+its path; none touches pyplot's global state."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .metrics import METRICS
+
+DPI = 110
+QUANTITIES = {"x": "x (m)", "y": "y (m)", "angle": "angle (rad)", "omega": "ω (rad/s)"}
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def trajectories(case, results: dict, path: Path) -> Path:
+    """Body 0's position (y; x for two-body cases), angle and ω against time for every engine in ``results``
+    (label -> RunResult), with the residual against the core (engine − edem) below each."""
+    position = "x" if len(case.bodies) > 1 else "y"
+    names = [position, "angle", "omega"]
+    fig = Figure(figsize=(13, 6.5), layout="constrained")
+    axes = fig.subplots(2, 3, sharex="col", gridspec_kw={"height_ratios": [2, 1]})
+    core = results["edem"].body_track(0) if "edem" in results else None
+    for label, result in results.items():
+        track = result.body_track(0)
+        style = {"lw": 2.2, "color": "k"} if label == "edem" else {"lw": 1.2}
+        for k, name in enumerate(names):
+            axes[0, k].plot(track["t"], track[name], label=label, **style)
+            if core is not None and label != "edem":
+                span = core["t"] <= track["t"][-1]
+                residual = np.interp(core["t"][span], track["t"], track[name]) - core[name][span]
+                axes[1, k].plot(core["t"][span], residual, lw=1.0, label=label)
+    for k, name in enumerate(names):
+        axes[0, k].set_ylabel(QUANTITIES[name])
+        axes[1, k].set_ylabel(f"{QUANTITIES[name].split(' ')[0]} − edem {QUANTITIES[name].split(' ')[1]}")
+        axes[1, k].set_xlabel("t (s)")
+        axes[1, k].axhline(0.0, color="k", lw=0.6)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"{case.name}: body 0")
+    return _save(fig, path)
+
+
+def energy(case, result, path: Path) -> Path:
+    """The core's energy history: kinetic, potential and elastic energy, and the total's change."""
+    e = result.energy
+    fig = Figure(figsize=(9, 4), layout="constrained")
+    ax = fig.subplots()
+    for name in ("kinetic", "elastic"):
+        ax.plot(e["t"], e[name], label=name, lw=1.2)
+    ax.plot(e["t"], e["potential"] - e["potential"][0], label="potential − initial", lw=1.2)
+    ax.plot(e["t"], e["total"] - e["total"][0], label="total − initial", lw=2.0, color="k")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("energy (J/m)")
+    ax.set_title(f"{case.name}: the core's energy")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def convergence(result, path: Path) -> Path:
+    """|error| against resolution h on log-log axes: the measurements, the fitted C·h^p and the expected
+    slope through the coarsest point."""
+    fam = result.family
+    rows = [r for r in result.rows if r["error"]]
+    fig = Figure(figsize=(6.5, 4.5), layout="constrained")
+    ax = fig.subplots()
+    if rows:
+        h = np.array([r["h"] for r in rows])
+        err = np.array([r["error"] for r in rows])
+        ax.loglog(h, err, "o", color="k", label="measured")
+        for r in rows:
+            ax.annotate(f"{r['value']:g}", (r["h"], r["error"]), textcoords="offset points", xytext=(4, 4),
+                        fontsize=7)
+        if result.order is not None:
+            c = np.exp(np.polyfit(np.log(h), np.log(err), 1)[1])
+            ax.loglog(h, c * h**result.order, "-", label=f"fitted: order {result.order:.2f}")
+        k = np.argmax(h)
+        ax.loglog(h, err[k] * (h / h[k]) ** fam.expected_order, "--",
+                  label=f"expected: order {fam.expected_order:g}")
+    unit = METRICS[fam.metric].unit
+    ax.set_xlabel(f"h = {fam.spacing_label}")
+    ax.set_ylabel(f"|{fam.metric} − reference| ({unit})")
+    ax.set_title(fam.title, fontsize=10)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def tilt_sweep(curves: dict, points: dict, path: Path) -> Path:
+    """Apparent restitution and post-impact spin against tilt: analytic curves at e and at YADE's e', and
+    each engine's measurements (``points``: label -> {"tilt", metric: array})."""
+    fig = Figure(figsize=(12, 4.5), layout="constrained")
+    axes = fig.subplots(1, 2)
+    for ax, metric, label in ((axes[0], "restitution", "vy+/v0 (1)"), (axes[1], "omega", "ω after (rad/s)")):
+        ax.plot(curves["tilt"], curves[metric], "-", color="k", label="analytic (e)")
+        ax.plot(curves["tilt"], curves[f"{metric}_translational"], ":", color="k",
+                label="analytic (e', YADE's dashpot)")
+        for engine, data in points.items():
+            ax.plot(data["tilt"], data[f"impact1_{metric}"], "o", ms=5, label=engine, alpha=0.8)
+        ax.set_xlabel("tilt (deg)")
+        ax.set_ylabel(label)
+        ax.axhline(0.0, color="grey", lw=0.5)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("tilt sweep: a/b = 2 ellipse dropped on a frictionless floor, first impact")
+    return _save(fig, path)

@@ -1,0 +1,277 @@
+"""The report of ``edem validate``: ``index.md``, a self-contained ``index.html`` (plots embedded as
+base64 PNG), ``results.csv`` (every per-case check), ``claims.csv``, ``convergence.csv`` and ``plots/``.
+
+Everything is written into a temporary folder beside the target, which replaces it only once complete
+(:func:`edem.output.replace_dir`): an interrupted run leaves the previous report as it was. Folders of
+other commands inside the target (``bench/``) are carried over.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import shutil
+import tempfile
+from pathlib import Path
+
+from edem.output import replace_dir
+
+from . import families, plots
+
+PRESERVED = ("bench",)
+"""Sub-folders of the report folder that belong to other commands (``edem bench``) and are kept."""
+STATUS_ORDER = ("pass", "explained", "fail", "error", "missing", "refused", "info", "not comparable")
+
+
+def _g(v, digits: int = 6) -> str:
+    return "—" if v is None else f"{v:.{digits}g}"
+
+
+def _pct(v) -> str:
+    return "—" if v is None else f"{v:+.2%}"
+
+
+# --- a tiny document model, rendered to Markdown and to HTML ----------------------------------------------
+
+class Doc:
+    def __init__(self):
+        self.blocks: list[tuple] = []
+
+    def h(self, level: int, text: str):
+        self.blocks.append(("h", level, text))
+
+    def p(self, text: str):
+        self.blocks.append(("p", text))
+
+    def items(self, items: list[str]):
+        if items:
+            self.blocks.append(("ul", items))
+
+    def table(self, head: list[str], rows: list[list[str]]):
+        if rows:
+            self.blocks.append(("table", head, rows))
+
+    def img(self, path: Path, alt: str):
+        self.blocks.append(("img", path, alt))
+
+    def markdown(self, root: Path) -> str:
+        out = []
+        for block in self.blocks:
+            kind = block[0]
+            if kind == "h":
+                out.append("#" * block[1] + " " + block[2])
+            elif kind == "p":
+                out.append(block[1])
+            elif kind == "ul":
+                out.append("\n".join(f"- {item}" for item in block[1]))
+            elif kind == "table":
+                def cell(text):
+                    return str(text).replace("|", "\\|").replace("\n", " ")
+                lines = ["| " + " | ".join(block[1]) + " |", "|" + "---|" * len(block[1])]
+                lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in block[2]]
+                out.append("\n".join(lines))
+            else:
+                out.append(f"![{block[2]}]({block[1].relative_to(root).as_posix()})")
+        return "\n\n".join(out) + "\n"
+
+    def html(self, title: str) -> str:
+        out = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>"
+               "body{font-family:sans-serif;max-width:1400px;margin:auto;padding:1em}"
+               "table{border-collapse:collapse;font-size:12px;margin:0.5em 0}"
+               "td,th{border:1px solid #ccc;padding:2px 5px;vertical-align:top}th{background:#eee}"
+               ".fail,.error,.missing{background:#fcc}.pass{background:#dfd}.explained{background:#efd}"
+               ".refused,.info,.not.comparable{background:#eef}img{max-width:100%}</style></head><body>"]
+        for block in self.blocks:
+            kind = block[0]
+            if kind == "h":
+                out.append(f"<h{block[1]}>{html.escape(block[2])}</h{block[1]}>")
+            elif kind == "p":
+                out.append(f"<p>{html.escape(block[1])}</p>")
+            elif kind == "ul":
+                out.append("<ul>" + "".join(f"<li>{html.escape(i)}</li>" for i in block[1]) + "</ul>")
+            elif kind == "table":
+                head = "".join(f"<th>{html.escape(h)}</th>" for h in block[1])
+                body = "".join("<tr>" + "".join(
+                    f"<td class='{html.escape(str(c))}'>{html.escape(str(c))}</td>" if str(c) in STATUS_ORDER
+                    else f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>" for row in block[2])
+                out.append(f"<table><tr>{head}</tr>{body}</table>")
+            else:
+                data = base64.b64encode(block[1].read_bytes()).decode("ascii")
+                out.append(f"<p><img alt='{html.escape(block[2])}' src='data:image/png;base64,{data}'></p>")
+        return "\n".join(out) + "\n</body></html>\n"
+
+
+# --- content -------------------------------------------------------------------------------------------
+
+ROW_HEAD = ["metric", "unit", "engine", "reference", "source", "value", "abs error", "rel error", "tolerance",
+            "status", "reason / note"]
+
+
+def _row_cells(r) -> list[str]:
+    tol = r.tolerance.describe(r.scale) if r.tolerance else ""
+    note = r.tolerance.reason if r.tolerance else ""
+    if r.message:
+        note = f"{r.message}; {note}"
+    return [r.metric, r.unit, r.engine, _g(r.reference), r.source, _g(r.value), _g(r.abs_error, 3),
+            _pct(r.rel_error), tol, r.status, note]
+
+
+def _header(doc: Doc, ev):
+    hd = ev.header
+    dirty = {True: " (uncommitted changes)", False: "", None: " (git status unknown)"}[hd["uncommitted_changes"]]
+    doc.table(["item", "value"], [
+        ["commit", hd["commit"] + dirty], ["date (UTC)", hd["date"]], ["Python", hd["python"]],
+        ["numpy", hd["numpy"]], ["pymunk", hd["pymunk"]], ["Chipmunk", hd["chipmunk"]], ["YADE", hd["yade"]],
+        ["engines", ", ".join(hd["engines"])], ["mode", "--quick" if hd["quick"] else "full"],
+        ["workers", str(hd["workers"])], ["wall time", f"{hd.get('wall_time_s', 0.0):.0f} s"]])
+    doc.table(["case", "dt (s)", "k_n (N/m per m)", "e", "μ", "duration (s)"],
+              [[c["case"], _g(c["dt"], 4), _g(c["stiffness"], 3), _g(c["restitution"], 3), _g(c["friction"], 3),
+                _g(c["duration"], 3)] for c in hd["cases"]])
+
+
+def _summary(doc: Doc, ev, counts: dict, failed: list[str]):
+    doc.h(2, "Summary")
+    doc.table(["status", "count"], [[s, str(counts[s])] for s in STATUS_ORDER if s in counts])
+    doc.p("pass: within tolerance; explained: within tolerance of the offset its reason predicts; info / not "
+          "comparable: reported, not checked (the reason says why); missing / refused: the engine is not "
+          "installed / cannot model the case; fail / error: the run fails.")
+    missing = sorted({o.job.engine for o in ev.outcomes.values() if o.status == "missing"})
+    if missing:
+        doc.p("MISSING ENGINES: " + ", ".join(missing))
+    if failed:
+        doc.h(3, "Failures")
+        doc.items(failed)
+
+
+def _runs(doc: Doc, ev):
+    doc.h(2, "Runs")
+    rows = []
+    for (case, engine), o in sorted(ev.outcomes.items()):
+        r = o.result
+        rows.append([case, engine, o.status, str(r.steps) if r else "—", _g(r.dt, 4) if r else "—",
+                     f"{o.wall_time_s:.2f}", o.message])
+    doc.table(["case", "engine", "status", "steps", "dt (s)", "wall (s)", "message"], rows)
+
+
+def _cases(doc: Doc, ev, plot_dir: Path):
+    doc.h(2, "Cases")
+    for case in ev.plan.cases:
+        doc.h(3, case.name)
+        doc.p(case.description)
+        rows = [r for r in ev.rows if r.case == case.name]
+        doc.table(ROW_HEAD, [_row_cells(r) for r in rows])
+        results = {e: o.result for (c, e), o in ev.outcomes.items() if c == case.name and o.status == "ok"}
+        if results:
+            doc.img(plots.trajectories(case, results, plot_dir / f"{case.name}_trajectory.png"),
+                    f"{case.name} trajectories")
+        if "edem" in results and results["edem"].energy is not None:
+            doc.img(plots.energy(case, results["edem"], plot_dir / f"{case.name}_energy.png"),
+                    f"{case.name} energy")
+
+
+def _claims(doc: Doc, ev):
+    doc.h(2, "Claims")
+    doc.p("The seed's findings as measured claims. The core's verdict is checked; the other engines' are "
+          f"reported. 'differ' needs a relative difference above {families.NOISE:.0%}; values are listed per case "
+          "in the claim's order.")
+    doc.table(["claim", "engine", "verdict", "status", "measured"],
+              [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
+
+
+def _tilt(doc: Doc, ev, plot_dir: Path):
+    if not ev.tilt_curves:
+        return
+    doc.h(2, "Tilt sweep")
+    doc.p(f"{families.TILT_CASE} turned to each tilt, first impact only. Not run: {families.TILT_SKIPPED}.")
+    names = {c.name for c in ev.plan.tilt_cases}
+    rows = [r for r in ev.rows if r.case in names]
+    doc.table(["case"] + ROW_HEAD, [[r.case] + _row_cells(r) for r in rows])
+    points = {}
+    for case in ev.plan.tilt_cases:
+        tilt = float(case.name.rsplit("@tilt", 1)[1])
+        for (c, engine), m in ev.measured.items():
+            if c == case.name:
+                data = points.setdefault(engine, {"tilt": [], **{k: [] for k in families.TILT_METRICS}})
+                data["tilt"].append(tilt)
+                for k in families.TILT_METRICS:
+                    data[k].append(m.get(k, float("nan")))
+    doc.img(plots.tilt_sweep(ev.tilt_curves, points, plot_dir / "tilt_sweep.png"), "tilt sweep")
+
+
+def _convergence(doc: Doc, ev, plot_dir: Path):
+    if not ev.family_results:
+        return
+    doc.h(2, "Convergence")
+    for res in ev.family_results:
+        fam = res.family
+        doc.h(3, fam.title)
+        doc.p(f"Metric {fam.metric} on {families.FAMILY_CASE} (first impact only), against "
+              f"{_g(res.reference, 8)} from {res.reference_source}. Expected order {fam.expected_order:g}: "
+              f"{fam.reason}.")
+        doc.table([fam.parameter, f"h = {fam.spacing_label}", fam.metric, "|error|", "run"],
+                  [[f"{r['value']:g}", _g(r["h"], 4), _g(r["metric"], 8), _g(r["error"], 4), r["status"]]
+                   for r in res.rows])
+        doc.p(f"{res.status}: {res.message}")
+        doc.img(plots.convergence(res, plot_dir / f"convergence_{fam.name}.png"), f"convergence {fam.name}")
+
+
+def _csv(path: Path, head: list[str], rows: list[list]):
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(head)
+        writer.writerows(rows)
+
+
+def _write_csvs(ev, folder: Path):
+    _csv(folder / "results.csv",
+         ["case", "metric", "unit", "engine", "reference", "source", "value", "abs_error", "rel_error", "rtol",
+          "atol", "bias", "tolerance_scale", "status", "tolerance_status", "reason", "message"],
+         [[r.case, r.metric, r.unit, r.engine, "" if r.reference is None else repr(r.reference), r.source,
+           "" if r.value is None else repr(r.value), "" if r.abs_error is None else repr(r.abs_error),
+           "" if r.rel_error is None else repr(r.rel_error), r.tolerance.rtol, r.tolerance.atol, r.tolerance.bias,
+           r.scale, r.status, r.tolerance.status or "", r.tolerance.reason, r.message] for r in ev.rows])
+    _csv(folder / "claims.csv", ["claim", "engine", "verdict", "status", "measured"],
+         [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
+    _csv(folder / "convergence.csv",
+         ["family", "parameter", "value", "h", "metric", "value_of_metric", "reference", "error", "run",
+          "fitted_order", "expected_order", "status"],
+         [[res.family.name, res.family.parameter, r["value"], r["h"], res.family.metric, r["metric"],
+           res.reference, r["error"], r["status"], res.order, res.family.expected_order, res.status]
+          for res in ev.family_results for r in res.rows])
+
+
+def build(ev, folder: Path, counts: dict, failed: list[str]) -> Doc:
+    """The report's document; its plots are written into ``folder/plots``."""
+    plot_dir = folder / "plots"
+    plot_dir.mkdir()
+    doc = Doc()
+    doc.h(1, "edem validate: the ellipse core against pymunk, YADE and theory")
+    _header(doc, ev)
+    _summary(doc, ev, counts, failed)
+    _claims(doc, ev)
+    _cases(doc, ev, plot_dir)
+    _tilt(doc, ev, plot_dir)
+    _convergence(doc, ev, plot_dir)
+    _runs(doc, ev)
+    return doc
+
+
+def write(ev, out: Path, counts: dict, failed: list[str]) -> Path:
+    """Write the whole report into a temporary folder, then swap it in for ``out``."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        doc = build(ev, tmp, counts, failed)
+        (tmp / "index.md").write_text(doc.markdown(tmp))
+        (tmp / "index.html").write_text(doc.html("edem validate"))
+        _write_csvs(ev, tmp)
+        for name in PRESERVED:
+            if (out / name).is_dir():
+                shutil.copytree(out / name, tmp / name)
+        replace_dir(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
