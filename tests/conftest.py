@@ -4,9 +4,10 @@ from pathlib import Path
 import pytest
 
 from edem.case import case_from_dict
+from validation.catalog import seed_case_paths
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES = sorted((ROOT / "validation" / "cases").glob("*.toml"))
+CASES = seed_case_paths()
 
 
 def one_body_case(

@@ -3,7 +3,6 @@ a stiff penalty integration of a rigid ellipse on a floor, an impulse-stepped Co
 the spring–dashpot and boundary sampling of two ellipses. Every measurement is printed before its assert."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +15,9 @@ from edem.restitution import clipped_duration, clipped_restitution, damping_rati
 from edem.shapes import Shape
 from reference import analytic
 from reference.impact_theory import ellipse_floor_drop, pair_impact, wall_impact
+from validation.catalog import seed_case_paths
 
-CASES = sorted((Path(__file__).resolve().parents[1] / "validation" / "cases").glob("*.toml"))
+CASES = seed_case_paths()
 A, B, RHO = 0.014142135623730952, 0.0070710678118654745, 2650.0  # the seed ellipse: a/b = 2, area of r = 1 cm
 M = RHO * math.pi * A * B
 I = M * (A * A + B * B) / 4.0  # noqa: E741

@@ -16,8 +16,12 @@ CASE = ROOT / "validation" / "cases" / "collide_headon.toml"
 @pytest.mark.parametrize("engine", ["edem", "analytic", "pymunk:32", "yade-circle", "yade-clump:5"])
 def test_edem_run_every_engine(engine, tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.run([EDEM, "run", str(CASE), "--engine", engine, "--out", str(out)], capture_output=True,
-                          text=True, timeout=600)
+    proc = subprocess.run(
+        [EDEM, "run", str(CASE), "--engine", engine, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     print(proc.stdout, proc.stderr)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "summary.json").read_text())

@@ -6,7 +6,6 @@ out here, independently of the code under test.
 """
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,8 +14,9 @@ from edem.case import case_from_dict, load_case
 from edem.engines import run_engine
 from edem.errors import EngineRefusal
 from reference.pymunk_engine import build, run
+from validation.catalog import seed_case_paths
 
-CASES = sorted((Path(__file__).resolve().parents[1] / "validation" / "cases").glob("*.toml"))
+CASES = seed_case_paths()
 A, B, DENSITY = 0.014142135623730952, 0.0070710678118654745, 2650.0  # a/b = 2, the area of a 1 cm circle
 DT, V0 = 1e-5, 1.0
 PENETRATION = 0.05 * V0 * DT  # how deep the lowest vertex is at the step it first touches

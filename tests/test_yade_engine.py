@@ -4,7 +4,6 @@ clump's mass and inertia, a two-body collision, failures reported as errors, and
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +15,9 @@ from edem.restitution import clipped_duration, damping_ratio
 from edem.shapes import Shape
 from edem.timestep import default_dt
 from reference.yade_engine import run_circle, run_clump
+from validation.catalog import seed_case_paths
 
-CASES = sorted((Path(__file__).resolve().parents[1] / "validation" / "cases").glob("*.toml"))
+CASES = seed_case_paths()
 CIRCLE = Shape("circle", 0.01, 0.01)
 ELLIPSE = Shape("ellipse", 0.014142135623730952, 0.0070710678118654745)  # a/b = 2, the area of CIRCLE
 DENSITY = 2650.0
