@@ -15,7 +15,7 @@ import platform
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -36,7 +36,6 @@ QUICK_CASES = ("drop_ar20_mu00", "drop_ar20_mu05", "collide_headon")
 """The ``--quick`` subset: a frictionless and a frictional drop and a two-body collision."""
 REFERENCE_SOURCES = {
     "analytic": "analytic (rigid-body impact theory)",
-    "analytic-translational": "analytic at e' (dashpot sized with the translational mass)",
     "edem": "edem (the core)",
     "exact": "exact (conservation law)",
 }
@@ -69,17 +68,22 @@ class Evaluation:
     claims: list[dict]
     tilt_curves: dict | None
     header: dict
-    wall_time_s: float = 0.0
-    notes: list[str] = field(default_factory=list)
+
+
+def validated_case_paths() -> list[Path]:
+    """The case files ``edem validate`` measures: those of a kind with metrics (drop, launch, collide); the
+    mass cases (pour, collapse, gas) belong to ``edem bench``."""
+    return [p for p in sorted(CASES_DIR.glob("*.toml")) if p.stem.split("_", 1)[0] in metrics.GROUPS]
 
 
 def _select_cases(pattern: str, quick: bool) -> list:
-    paths = sorted(CASES_DIR.glob("*.toml"))
-    names = [p.stem for p in paths]
-    chosen = [p for p in paths if fnmatch.fnmatchcase(p.stem, pattern) and (not quick or p.stem in QUICK_CASES)]
+    paths = validated_case_paths()
+    chosen = [p for p in paths
+              if fnmatch.fnmatchcase(p.stem, pattern) and (not quick or p.stem in QUICK_CASES)]
     if not chosen:
         scope = " in the --quick subset" if quick else ""
-        raise EdemError(f"--cases: {pattern!r} matches no case{scope} in {CASES_DIR} (known: {', '.join(names)})")
+        raise EdemError(f"--cases: {pattern!r} matches no validation case{scope} in {CASES_DIR} (known: "
+                        f"{', '.join(p.stem for p in paths)})")
     return [load_case(p) for p in chosen]
 
 
@@ -123,7 +127,8 @@ def plan_run(args) -> Plan:
     for case in cases:
         groups = metrics.groups_for(case)
         jobs += [Job(case, e, groups) for e in engines]
-        rows += [(case.name, m, e) for m in metrics.metric_names(case, groups) for e in engines if e != "analytic"]
+        rows += [(case.name, m, e) for m in metrics.metric_names(case, groups) for e in engines
+                 if e != "analytic" and not (e == "edem" and _core_is_reference(m))]
     seed = {c.name: c for c in cases}
     tilt_cases = []
     if families.TILT_CASE in seed and not args.quick:
@@ -137,18 +142,22 @@ def plan_run(args) -> Plan:
     chosen = [f for f in chosen if f.engine in names]
     family_jobs = {}
     for fam in chosen:
-        members = {}
-        for value, spec, case in fam.jobs(seed[families.FAMILY_CASE]):
-            jobs.append(Job(case, spec, metrics.FIRST_IMPACT))
-            members[value] = (case.name, engine_label(*parse_engine(spec)))
+        base, members = fam.jobs(seed[families.FAMILY_CASE])
+        family_jobs[fam.name] = {v: (case.name, engine_label(*parse_engine(spec)))
+                                 for v, spec, case in members}
+        jobs += [Job(case, spec, metrics.FIRST_IMPACT) for _, spec, case in members]
         if fam.reference != "finest":
-            base = families.first_impact(seed[families.FAMILY_CASE])
             jobs.append(Job(base, "analytic", metrics.FIRST_IMPACT))
-            members["reference"] = (base.name, "analytic")
-        family_jobs[fam.name] = members
+            family_jobs[fam.name]["reference"] = (base.name, "analytic")
     tolerances.check_coverage(rows)
-    return Plan(cases, engines, _unique(jobs), tolerances, rows, chosen, family_jobs, tilt_cases, workers, out,
-                args.quick)
+    return Plan(cases, engines, _unique(jobs), tolerances, rows, chosen, family_jobs, tilt_cases, workers,
+                out, args.quick)
+
+
+def _core_is_reference(metric: str) -> bool:
+    """Whether the core's own value is the metric's reference (no closed form, no conservation law)."""
+    spec = metrics.METRICS[metric]
+    return spec.exact is None and not spec.closed_form
 
 
 def _unique(jobs: list[Job]) -> list[Job]:
@@ -176,51 +185,73 @@ class References:
                 case = self.cases[case_name]
                 e = families.translational_dashpot_restitution(case, outcome.result)
                 shifted = families.with_restitution(case, e)
-                values = metrics.extract(case, run_engine("analytic", shifted), metrics.groups_for(case), True)
+                values = metrics.extract(case, run_engine("analytic", shifted), metrics.groups_for(case),
+                                         closed_form_only=True)
                 values["e_prime"] = e
             self.translational[case_name] = values
         return self.translational[case_name]
 
-    def get(self, case: str, metric: str, kind: str | None) -> tuple[float | None, str]:
-        """(value, source); value None with the reason as source when there is none."""
+    def get(self, case: str, metric: str, kind: str | None) -> tuple[float | None, str, str]:
+        """(value, source text, origin: "exact", "analytic", "analytic-translational" or "edem"); the value
+        is None, and the text says why, when there is none."""
         spec = metrics.METRICS[metric]
         if kind is None:
             kind = "exact" if spec.exact is not None else "analytic" if spec.closed_form else "edem"
         if kind == "exact":
-            return spec.exact, REFERENCE_SOURCES["exact"]
+            return spec.exact, REFERENCE_SOURCES["exact"], kind
         if kind == "analytic-translational":
             values = self._analytic_translational(case)
             if metric in values:
-                return values[metric], f"analytic at e' = {values['e_prime']:.4f} (YADE's dashpot, translational mass)"
+                source = f"analytic at e' = {values['e_prime']:.4f} (YADE's dashpot, translational mass)"
+                return values[metric], source, kind
             kind = "analytic"
         if kind == "analytic":
             value = self.measured.get((case, "analytic"), {}).get(metric)
             if value is not None:
-                return value, REFERENCE_SOURCES["analytic"]
+                return value, REFERENCE_SOURCES["analytic"], kind
             outcome = self.outcomes.get((case, "analytic"))
-            why = "no closed form" if outcome is None or outcome.status == "ok" else f"analytic {outcome.status}"
-            value = self.measured.get((case, "edem"), {}).get(metric)
-            return value, f"edem (the core; {why})" if value is not None else f"none ({why}; the core gave none)"
+            ok = outcome is None or outcome.status == "ok"
+            why = "no closed form" if ok else f"analytic {outcome.status}"
+            return self._core(case, metric, f"edem (the core; {why})")
+        return self._core(case, metric, REFERENCE_SOURCES["edem"])
+
+    def _core(self, case: str, metric: str, source: str) -> tuple[float | None, str, str]:
         value = self.measured.get((case, "edem"), {}).get(metric)
-        return value, REFERENCE_SOURCES["edem"] if value is not None else "none (the core gave none)"
+        return value, source if value is not None else f"none ({source}: the core gave no value)", "edem"
 
 
 def _row(plan, refs, outcomes, measured, case, metric, engine, scale) -> Row:
     tol = plan.tolerances.lookup(case, metric, engine)
     unit = metrics.METRICS[metric].unit
-    outcome = outcomes.get((case, engine))
-    if outcome is None or outcome.status != "ok":
-        status = outcome.status if outcome is not None else "error"
-        return Row(case, metric, unit, engine, None, None, "", tol, status,
-                   outcome.message if outcome is not None else "not run", scale)
-    ref, source = refs.get(case, metric, tol.reference)
+    outcome = outcomes[(case, engine)]
+    if outcome.status != "ok":
+        return Row(case, metric, unit, engine, None, None, "", tol, outcome.status, outcome.message, scale)
+    ref, source, origin = refs.get(case, metric, tol.reference)
     value = measured[(case, engine)].get(metric)
-    if ref is None:
-        return Row(case, metric, unit, engine, value, None, source, tol, tol.status or "error", "no reference", scale)
+    if origin == engine:  # the engine is its own reference here: shown, not checked
+        return Row(case, metric, unit, engine, value, ref, source, None, "reference", "", scale)
+    if ref is None:  # the core did not run or failed (its own rows say so): nothing to compare with
+        return Row(case, metric, unit, engine, value, None, source, tol, "info", "no reference", scale)
     if value is None:
         return Row(case, metric, unit, engine, None, ref, source, tol, tol.status or "fail",
                    "not measured (the run shows no such event)", scale)
     return Row(case, metric, unit, engine, value, ref, source, tol, judge(value, ref, tol, scale), "", scale)
+
+
+def _reference_rows(plan, outcomes, measured) -> list[Row]:
+    """The core's own values where it is the reference (shown, not checked)."""
+    if "edem" not in plan.engines:
+        return []
+    out = []
+    for case in plan.cases:
+        outcome = outcomes[(case.name, "edem")]
+        for m in metrics.metric_names(case, metrics.groups_for(case)):
+            if _core_is_reference(m):
+                value = measured.get((case.name, "edem"), {}).get(m)
+                status = "reference" if outcome.status == "ok" else outcome.status
+                out.append(Row(case.name, m, metrics.METRICS[m].unit, "edem", value, value,
+                               REFERENCE_SOURCES["edem"], None, status, outcome.message))
+    return out
 
 
 def _family_results(plan, outcomes, measured, refs) -> list:
@@ -237,7 +268,7 @@ def _family_results(plan, outcomes, measured, refs) -> list:
             ref = measured.get(key, {}).get(fam.metric)
             source = f"{key[1]} at {fam.parameter} = {fam.reference_value:g}"
         else:
-            ref, source = refs.get(members["reference"][0], fam.metric, fam.reference)
+            ref, source, _ = refs.get(members["reference"][0], fam.metric, fam.reference)
         results.append(families.evaluate_family(fam, got, ref, source))
     return results
 
@@ -263,7 +294,8 @@ def _claims(plan, measured) -> list[dict]:
 
 def _git(*argv) -> str | None:
     try:
-        done = subprocess.run(["git", *argv], cwd=ROOT, capture_output=True, text=True, timeout=10, check=False)
+        done = subprocess.run(["git", *argv], cwd=ROOT, capture_output=True, text=True, timeout=10,
+                              check=False)
     except OSError:
         return None
     return done.stdout.strip() if done.returncode == 0 else None
@@ -300,15 +332,22 @@ def header(plan, outcomes) -> dict:
 def evaluate(plan: Plan, results, scale: float) -> Evaluation:
     """Metrics, rows, families and claims from the runs' outcomes."""
     outcomes = {o.job.key: o for o in results}
-    measured = {key: metrics.extract(o.job.case, o.result, o.job.groups, closed_form_only=key[1] == "analytic")
+    measured = {key: metrics.extract(o.job.case, o.result, o.job.groups,
+                                     closed_form_only=key[1] == "analytic")
                 for key, o in outcomes.items() if o.status == "ok"}
     cases = {o.job.case.name: o.job.case for o in results}
     refs = References(cases, measured, outcomes)
     rows = [_row(plan, refs, outcomes, measured, *triple, scale) for triple in plan.rows]
+    rows += _reference_rows(plan, outcomes, measured)
+    order = {(c, m): k for k, (c, m, _) in enumerate(plan.rows)}
+    rows.sort(key=lambda r: (order.get((r.case, r.metric), len(order)), r.engine != "edem"))
     curves = None
     if plan.tilt_cases:
-        curves = families.tilt_curves(next(c for c in plan.cases if c.name == families.TILT_CASE),
-                                      lambda case: run_engine("analytic", case))
+        try:
+            curves = families.tilt_curves(next(c for c in plan.cases if c.name == families.TILT_CASE),
+                                          lambda case: run_engine("analytic", case))
+        except EdemError:  # the analytic engine refused a tilt: the rows stand, the plot has no curves
+            curves = None
     return Evaluation(plan, outcomes, measured, rows, _family_results(plan, outcomes, measured, refs),
                       _claims(plan, measured), curves, header(plan, outcomes))
 
@@ -323,9 +362,10 @@ def failures(ev: Evaluation) -> list[str]:
     for r in ev.rows:
         if r.status in FAILING:
             tol = r.tolerance.describe(r.scale) if r.tolerance else ""
-            lines.append(f"{r.status.upper()} {r.case} {r.metric} [{r.engine}]: value {_fmt(r.value)} {r.unit}, "
-                         f"reference {_fmt(r.reference)} ({r.source}), |error| {_fmt(r.abs_error)}, tolerance "
-                         f"{tol}{': ' + r.message if r.message else ''}")
+            note = f": {r.message}" if r.message else ""
+            lines.append(f"{r.status.upper()} {r.case} {r.metric} [{r.engine}]: value {_fmt(r.value)} "
+                         f"{r.unit}, reference {_fmt(r.reference)} ({r.source}), "
+                         f"|error| {_fmt(r.abs_error)}, tolerance {tol}{note}")
     for f in ev.family_results:
         if f.status in FAILING:
             lines.append(f"{f.status.upper()} convergence {f.family.name}: {f.message}")
@@ -347,26 +387,24 @@ def main(args) -> int:
     """Run ``edem validate`` with parsed ``args``; returns the exit status (bad input raises EdemError)."""
     start = time.perf_counter()
     plan = plan_run(args)
+    where = f"Dask at {args.dask_scheduler}" if args.dask_scheduler else f"{plan.workers} workers"
     print(f"edem validate: {len(plan.jobs)} runs ({len(plan.cases)} cases × {len(plan.engines)} engines, "
-          f"{len(plan.families)} families, {len(plan.tilt_cases)} tilts) on "
-          f"{'Dask at ' + args.dask_scheduler if args.dask_scheduler else f'{plan.workers} workers'}", flush=True)
+          f"{len(plan.families)} families, {len(plan.tilt_cases)} tilts) on {where}", flush=True)
     results = run_jobs(plan.jobs, plan.workers, args.dask_scheduler)
     ev = evaluate(plan, results, args.tolerance_scale)
-    ev.wall_time_s = time.perf_counter() - start
-    ev.header["wall_time_s"] = ev.wall_time_s
+    ev.header["wall_time_s"] = time.perf_counter() - start
     bad, counts = failures(ev), summary(ev)
     report.write(ev, plan.out, counts, bad)
     if args.update_gold:
         path = gold.update(ev)
         print(f"edem validate: gold rewritten: {path} (previous values beside it)")
-    missing = sorted({o.job.engine for o in ev.outcomes.values() if o.status == "missing"})
-    for engine in missing:
-        message = next(o.message for o in ev.outcomes.values() if o.job.engine == engine and o.status == "missing")
+    missing = {o.job.engine: o.message for o in ev.outcomes.values() if o.status == "missing"}
+    for engine, message in sorted(missing.items()):
         print(f"edem validate: MISSING engine {engine}: {message}"
               f"{'' if args.allow_missing else ' (its rows fail the run; --allow-missing accepts that)'}",
               file=sys.stderr)
     for line in bad:
         print(line, file=sys.stderr)
     print("edem validate: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
-          + f" in {ev.wall_time_s:.0f} s -> {plan.out / 'index.md'}")
+          + f" in {ev.header['wall_time_s']:.0f} s -> {plan.out / 'index.md'}")
     return 1 if bad or (missing and not args.allow_missing) else 0

@@ -3,9 +3,10 @@
 An entry names a case glob, a metric glob and an engine glob, with ``rtol``, ``atol`` and a one-line
 ``reason``; optional ``bias`` is the relative difference the reason predicts (the check is then against
 ref·(1 + bias)), optional ``status = "info"`` or ``"not comparable"`` reports the row without checking it
-(for a baseline not expected to agree). The most specific matching entry wins: first by the number of fields
-without wildcards, then by the number of literal characters; a tie is an error, and so is a checked
-(case, metric, engine) that no entry covers.
+(for a baseline not expected to agree), optional ``reference`` ("analytic", "analytic-translational",
+"edem") overrides the metric's default reference. The most specific matching entry wins: an exact engine
+first, then an exact case, then an exact metric, then more literal characters; a tie is an error, and so is
+a checked (case, metric, engine) that no entry covers.
 
 A value passes when |value − ref·(1 + bias)| ≤ scale·(atol + rtol·|ref|) (numpy.isclose, both tolerances
 times ``--tolerance-scale``).
@@ -45,10 +46,11 @@ class Tolerance:
                 and fnmatch.fnmatchcase(engine, self.engines))
 
     @property
-    def specificity(self) -> tuple[int, int]:
-        globs = (self.cases, self.metric, self.engines)
-        exact = sum(not any(ch in g for ch in "*?[") for g in globs)
-        return exact, sum(len(g.replace("*", "").replace("?", "")) for g in globs)
+    def specificity(self) -> tuple[bool, bool, bool, int]:
+        """Exact engine, then exact case, then exact metric, then the count of literal characters."""
+        globs = (self.engines, self.cases, self.metric)
+        exact = tuple(not any(ch in g for ch in "*?[") for g in globs)
+        return *exact, sum(len(g.replace("*", "").replace("?", "")) for g in globs)
 
     def describe(self, scale: float = 1.0) -> str:
         """The tolerance as a short text: ``rtol … + atol …`` (scaled), with the bias if any."""
@@ -145,8 +147,8 @@ def load_tolerances(path=DEFAULT_PATH) -> ToleranceTable:
     return ToleranceTable([_entry(path, k, e) for k, e in enumerate(raw)], path)
 
 
-PASSING = ("pass", "explained")
 FAILING = ("fail", "error")
+"""Row statuses that fail the run."""
 
 
 @dataclass
@@ -173,10 +175,10 @@ class Row:
 
     @property
     def rel_error(self) -> float | None:
-        """(value − ref)/|ref|, signed; None at a zero reference."""
+        """value/ref − 1, the relative offset a bias is stated in; None at a zero reference."""
         if self.abs_error is None or self.reference == 0.0:
             return None
-        return (self.value - self.reference) / abs(self.reference)
+        return self.value / self.reference - 1.0
 
 
 def judge(value: float, reference: float, tolerance: Tolerance, scale: float = 1.0) -> str:

@@ -18,8 +18,11 @@ from edem.timestep import contact_time
 
 FIRST_IMPACT_GAP = 0.01
 """Gap left between the body and the wall at the start of a first-impact case, as a fraction of its b."""
+FIRST_IMPACT_SLACK = 0.5
+"""How much further (as a fraction of b) the body may fall in an engine whose shape lies inside the ellipse
+(an inscribed polygon or clump) before it touches."""
 FIRST_IMPACT_SPAN = 3.0
-"""A first-impact case runs this many of its longest normal contact times π√(m/k) after touching."""
+"""A first-impact case then runs this many of its longest normal contact times π√(m/k)."""
 FIRST_IMPACT_SAMPLES = 300
 """Trajectory samples of a first-impact case."""
 
@@ -45,7 +48,7 @@ def height(case) -> float:
 def first_impact(case, name: str | None = None):
     """``case`` started just before body 0 meets wall 0 with the speed it would have reached, and stopped
     a few contact times after: the same first impact at a fraction of the cost."""
-    point, n, g_n = _wall_frame(case)
+    _, n, g_n = _wall_frame(case)
     body = case.bodies[0]
     fall = height(case)
     gap = min(fall, FIRST_IMPACT_GAP * min(body.shape.a, body.shape.b))
@@ -53,14 +56,14 @@ def first_impact(case, name: str | None = None):
     v_n = -math.sqrt((v @ n) ** 2 + 2.0 * abs(g_n) * (fall - gap))
     moved = replace(body, position=tuple(np.asarray(body.position) - (fall - gap) * n),
                     velocity=tuple(v - (v @ n) * n + v_n * n))
-    flight = gap / abs(v_n)
+    flight = (gap + FIRST_IMPACT_SLACK * min(body.shape.a, body.shape.b)) / abs(v_n)
     duration = flight + FIRST_IMPACT_SPAN * math.pi * math.sqrt(body.mass / case.contact.stiffness)
-    return replace(case, name=name or f"{case.name}@first", bodies=(moved, *case.bodies[1:]), duration=duration,
-                   output_interval=duration / FIRST_IMPACT_SAMPLES)
+    return replace(case, name=name or f"{case.name}@first", bodies=(moved, *case.bodies[1:]),
+                   duration=duration, output_interval=duration / FIRST_IMPACT_SAMPLES)
 
 
 def tilted(case, degrees: float):
-    """The first-impact case of body 0 turned to ``degrees``, its lowest point as high above wall 0 as before."""
+    """The first-impact case of body 0 turned to ``degrees``, its lowest point as high above wall 0."""
     _, n, _ = _wall_frame(case)
     body = case.bodies[0]
     angle = math.radians(degrees)
@@ -71,12 +74,14 @@ def tilted(case, degrees: float):
 
 def with_dt(case, steps_per_contact: float):
     """``case`` with dt = T_c / steps_per_contact (T_c: edem.timestep.contact_time)."""
-    return replace(case, name=f"{case.name}@dt{steps_per_contact:g}", dt=contact_time(case) / steps_per_contact)
+    return replace(case, name=f"{case.name}@dt{steps_per_contact:g}",
+                   dt=contact_time(case) / steps_per_contact)
 
 
 def with_stiffness(case, stiffness: float):
     """``case`` with normal stiffness ``stiffness`` (N/m per m), k_t/k_n kept, dt left to follow it."""
-    return replace(case, name=f"{case.name}@k{stiffness:.0e}", contact=replace(case.contact, stiffness=stiffness))
+    return replace(case, name=f"{case.name}@k{stiffness:.0e}",
+                   contact=replace(case.contact, stiffness=stiffness))
 
 
 def with_kt_ratio(case, ratio: float):
@@ -105,6 +110,7 @@ def translational_dashpot_restitution(case, analytic) -> float:
 
 
 def with_restitution(case, restitution: float):
+    """``case`` with the contact restitution ``restitution``."""
     return replace(case, name=f"{case.name}@e{restitution:.4f}",
                    contact=replace(case.contact, restitution=restitution))
 
@@ -117,17 +123,19 @@ FAMILY_CASE = "drop_ar20_mu00"
 
 @dataclass(frozen=True)
 class Family:
-    """One resolution knob turned over ``values``: ``member(first_impact_case, value)`` gives the (engine spec,
-    case) of a run, ``spacing(value)`` its resolution h (smaller is finer); the error of ``metric`` against
-    the ``reference`` ("analytic", "analytic-translational" or "finest": a run at ``reference_value``) is fitted
-    as C·h^p. ``min_order``: the check asks p ≥ min_order and the finest run better than the coarsest; None
-    checks only the latter (a convergence known not to be monotone)."""
+    """One resolution knob turned over ``values``. ``prepare(seed)`` is the family's first-impact case,
+    ``member(base, value)`` the (engine spec, case) of one run and ``spacing(value)`` its resolution h
+    (smaller is finer). The error of ``metric`` against ``reference`` ("analytic" or "analytic-translational"
+    on the base case, or "finest": the member at ``reference_value``) is fitted as C·h^p; the check asks
+    the finest run to beat the coarsest and, unless ``min_order`` is None (a convergence known not to be
+    monotone), p ≥ ``min_order``."""
 
     name: str
     title: str
     engine: str
     parameter: str
     values: tuple
+    prepare: object
     member: object
     spacing: object
     spacing_label: str
@@ -138,37 +146,47 @@ class Family:
     reason: str
     reference_value: float | None = None
 
-    def jobs(self, base) -> list[tuple[object, str, object]]:
-        """(value, engine spec, case) of every member, the finest-run reference last if there is one."""
+    def jobs(self, seed) -> tuple[object, list[tuple[object, str, object]]]:
+        """The base case, and (value, engine spec, case) of every member (the "finest" reference last)."""
+        base = self.prepare(seed)
         values = self.values + ((self.reference_value,) if self.reference == "finest" else ())
-        return [(v, *self.member(base, v)) for v in values]
+        return base, [(v, *self.member(base, v)) for v in values]
 
 
+def _stiffer(base, k: float):
+    return first_impact(with_dt(with_stiffness(base, k), 500), f"{base.name}@k{k:.0e}")
+
+
+CLUMP_STIFFNESS = 1e9
+"""k_n of the clump family: its overlap (~0.04 mm) stays below the rise between neighbouring spheres."""
 FAMILIES = (
-    Family("pymunk-N", "pymunk: ellipse as an N-gon", "pymunk", "N", (8, 16, 32, 64, 128),
-           lambda seed, n: (f"pymunk:{n}", first_impact(seed)), lambda n: 1.0 / n, "1/N", "impact1_restitution",
-           1.0, 0.5, "analytic",
-           "the contact vertex lies up to π/N (in the ellipse's parameter) from the true support point, so the "
-           "lever arm d, which vy+ depends on most, is off by O(1/N), erratic in N; the 1/N² of the polygon's "
-           "corners enters only the area and inertia, which the adapter takes from the true ellipse"),
-    Family("yade-clump-n", "YADE: ellipse as a clump of n inscribed spheres", "yade-clump", "n",
-           (3, 5, 9, 17, 33), lambda seed, n: (f"yade-clump:{n}", first_impact(seed)), lambda n: 1.0 / n, "1/n",
-           "impact1_omega", 1.0, None, "analytic-translational",
-           "the clump's contact sphere and its normal move with n and the surface stays bumpy: convergence to "
-           "the ellipse is not monotone (notes), so only the finest against the coarsest is checked; the "
-           "reference is the analytic impact at e' (YADE sizes the dashpot with the translational mass)"),
+    Family("pymunk-N", "pymunk: ellipse as an N-gon", "pymunk", "N", (8, 16, 32, 64, 128), first_impact,
+           lambda base, n: (f"pymunk:{n}", base), lambda n: 1.0 / n, "1/N", "impact1_restitution", 1.0, 0.5,
+           "analytic",
+           "the contact vertex lies up to π/N (in the ellipse's parameter) from the true support point, so "
+           "the lever arm d, which vy+ depends on most, is off by O(1/N), erratic in N; the 1/N² of the "
+           "polygon's corners enters only its area and inertia, which the adapter takes from the ellipse"),
+    Family("yade-clump-n", "YADE: ellipse as a clump of n inscribed spheres (k_n = 1e9)", "yade-clump", "n",
+           (3, 5, 9, 17, 33), lambda seed: first_impact(with_stiffness(seed, CLUMP_STIFFNESS)),
+           lambda base, n: (f"yade-clump:{n}", base), lambda n: 1.0 / n, "1/n", "impact1_omega", 1.0, None,
+           "analytic-translational",
+           "which sphere touches first, and where its normal points, jumps with n: convergence is not "
+           "monotone (notes), so only the finest against the coarsest is checked. At the cases' k_n = 1e7 "
+           "the 0.4 mm overlap spans several spheres for n ≳ 9, whose springs add: the contact stiffens with "
+           "n instead of approaching the ellipse's, so the family runs at k_n = 1e9. Reference: the analytic "
+           "impact at e' (YADE sizes the dashpot with the translational mass)"),
     Family("edem-dt", "the core: time step dt = T_c/s", "edem", "T_c/dt", (10, 20, 50, 100, 200),
-           lambda seed, s: ("edem", with_dt(first_impact(seed), s)), lambda s: 1.0 / s, "dt/T_c",
+           first_impact, lambda base, s: ("edem", with_dt(base, s)), lambda s: 1.0 / s, "dt/T_c",
            "impact1_restitution", 1.0, 0.5, "finest",
-           "the dashpot's restitution is first-order accurate in dt (notes: +0.096 at T_c/5, +0.006 at T_c/50 "
-           "for e = 0.5); measured against the core at T_c/2000, since the rigid limit differs by the "
-           "finite-stiffness error", reference_value=2000),
+           "the dashpot's restitution is first-order accurate in dt (notes: +0.096 at T_c/5, +0.006 at "
+           "T_c/50 for e = 0.5); measured against the core at T_c/2000, since the rigid limit differs by "
+           "the finite-stiffness error", reference_value=2000),
     Family("edem-k", "the core: stiffness k_n at dt = T_c/500", "edem", "k_n (N/m per m)",
-           (1e6, 3e6, 1e7, 3e7, 1e8), lambda seed, k: ("edem", first_impact(with_dt(with_stiffness(seed, k), 500))),
+           (1e6, 3e6, 1e7, 3e7, 1e8), first_impact, lambda base, k: ("edem", _stiffer(base, k)),
            lambda k: 1.0 / k, "1/k_n", "impact1_omega", 0.5, 0.3, "analytic",
-           "the ellipse turns during the contact, whose duration ∝ k^-1/2, moving the lever arm: error ∝ k^-1/2 "
-           "against the rigid impact; dt = T_c/500 keeps the dt error (erratic in where the impact falls in a "
-           "step) below it"),
+           "the ellipse turns during the contact, whose duration ∝ k^-1/2, which moves the lever arm: "
+           "error ∝ k^-1/2 against the rigid impact; dt = T_c/500 keeps the dt error (erratic in where "
+           "the impact falls within a step) below it"),
 )
 QUICK_FAMILY = replace(FAMILIES[0], values=(8, 16, 32))
 """The one family of ``--quick``: three pymunk polygons, each a few hundred steps."""
@@ -191,23 +209,28 @@ def evaluate_family(family: Family, measured: dict, reference: float | None, sou
     rows = []
     for v in family.values:
         status, value = measured[v]
+        if status == "ok" and value is None:
+            status = "not measured"
         error = abs(value - reference) if value is not None and reference is not None else None
         rows.append({"value": v, "h": family.spacing(v), "metric": value, "error": error, "status": status})
     bad = sorted({r["status"] for r in rows if r["status"] != "ok"})
     if bad or reference is None:
-        status = bad[0] if bad else "error"
+        status = next((s for s in ("missing", "refused") if s in bad), "error")
         return FamilyResult(family, reference, source, rows, None, status,
                             "runs " + ", ".join(bad) if bad else "no reference value")
     h = np.array([r["h"] for r in rows])
     err = np.array([r["error"] for r in rows])
     if np.any(err <= 0.0):
-        return FamilyResult(family, reference, source, rows, None, "error", "an error of exactly 0 cannot be fitted")
+        return FamilyResult(family, reference, source, rows, None, "error",
+                            "an error of exactly 0 cannot be fitted")
     order = float(np.polyfit(np.log(h), np.log(err), 1)[0])
     finer = err[-1] < err[0]
     fast = family.min_order is None or order >= family.min_order
-    need = "finest error < coarsest" + ("" if family.min_order is None else f", order ≥ {family.min_order:g}")
-    message = (f"fitted order {order:.2f} (expected {family.expected_order:g}); finest {err[-1]:.3g} vs coarsest "
-               f"{err[0]:.3g}; check: {need}")
+    need = "finest error < coarsest"
+    if family.min_order is not None:
+        need += f", order ≥ {family.min_order:g}"
+    message = (f"fitted order {order:.2f} (expected {family.expected_order:g}); finest {err[-1]:.3g} vs "
+               f"coarsest {err[0]:.3g}; check: {need}")
     return FamilyResult(family, reference, source, rows, order, "pass" if finer and fast else "fail", message)
 
 
@@ -217,9 +240,9 @@ TILT_CASE = "drop_ar20_mu00"
 TILTS = (0, 15, 30, 45, 60, 75, 90)
 TILT_METRICS = ("impact1_restitution", "impact1_omega")
 TILT_ENGINES = ("edem", "analytic", "pymunk", "yade-clump")
-TILT_SKIPPED = ("yade-circle: the equal-area circle is shape-blind, its first impact is the same at every tilt "
-                "(vy+/v0 = e, ω = 0), and at most tilts it would start inside the floor a first-impact case "
-                "leaves just below the ellipse")
+TILT_SKIPPED = ("yade-circle: the equal-area circle is shape-blind, its first impact is the same at every "
+                "tilt (vy+/v0 = e, ω = 0), and at most tilts it would start inside the floor a first-impact "
+                "case leaves just below the ellipse")
 CURVE_STEP = 1.0
 """Degrees between the points of the analytic curves drawn in the tilt plot."""
 
@@ -257,26 +280,27 @@ class Claim:
 
 
 CLAIMS = (
-    Claim("The first impact depends on the aspect ratio (μ = 0): a/b = 1.5 and 2.0 differ by more than 5% in "
-          "post-impact spin, apparent restitution and first rebound height", "differ",
+    Claim("The first impact depends on the aspect ratio (μ = 0): a/b = 1.5 and 2.0 differ by more than 5% "
+          "in post-impact spin, apparent restitution and first rebound height", "differ",
           ("drop_ar15_mu00", "drop_ar20_mu00"), ("impact1_omega", "impact1_restitution", "bounce1_height")),
     Claim("The first impact depends on the aspect ratio (μ = 0.5): the same three quantities differ by more "
           "than 5%", "differ", ("drop_ar15_mu05", "drop_ar20_mu05"),
           ("impact1_omega", "impact1_restitution", "bounce1_height")),
-    Claim("The first impact depends on friction (a/b = 2.0): μ = 0 and 0.5 differ by more than 5% in post-impact "
-          "vx, spin, apparent restitution and first rebound height", "differ", ("drop_ar20_mu00", "drop_ar20_mu05"),
+    Claim("The first impact depends on friction (a/b = 2.0): μ = 0 and 0.5 differ by more than 5% in "
+          "post-impact vx, spin, apparent restitution and first rebound height", "differ",
+          ("drop_ar20_mu00", "drop_ar20_mu05"),
           ("impact1_vx", "impact1_omega", "impact1_restitution", "bounce1_height")),
     Claim("The first impact depends on friction (a/b = 1.5): the same four quantities differ by more than 5%",
           "differ", ("drop_ar15_mu00", "drop_ar15_mu05"),
           ("impact1_vx", "impact1_omega", "impact1_restitution", "bounce1_height")),
-    Claim("The ellipse behaves between the circle and the rectangle: its horizontal travel and total rotation "
-          "lie between theirs", "between", ("launch_circle", "launch_ellipse", "launch_rectangle"),
+    Claim("The ellipse behaves between the circle and the rectangle: its horizontal travel and total "
+          "rotation lie between theirs", "between", ("launch_circle", "launch_ellipse", "launch_rectangle"),
           ("travel_x", "rotation")),
     Claim("So do its first-impact vx and apparent restitution", "between",
           ("launch_circle", "launch_ellipse", "launch_rectangle"), ("impact1_vx", "impact1_restitution")),
-    Claim("But not its first-impact spin and first rebound height: the ellipse's lie outside the range of the "
-          "circle's and the rectangle's", "outside", ("launch_circle", "launch_ellipse", "launch_rectangle"),
-          ("impact1_omega", "bounce1_height")),
+    Claim("But not its first-impact spin and first rebound height: the ellipse's lie outside the range of "
+          "the circle's and the rectangle's", "outside",
+          ("launch_circle", "launch_ellipse", "launch_rectangle"), ("impact1_omega", "bounce1_height")),
 )
 
 

@@ -54,6 +54,7 @@ def update(ev, path: Path = GOLD) -> Path:
     header = {k: ev.header[k] for k in HEADER_KEYS} | {"rtol": RTOL, "atol": ATOL,
                                                         "engine": "edem (the core)"}
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     text = dumps(header, values)
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(text)
@@ -75,7 +76,7 @@ def recompute(cases, workers: int = 1) -> dict:
 
 
 def differences(current: dict, gold: dict, rtol: float = RTOL, atol: float = ATOL) -> list[tuple]:
-    """(case, metric, gold, current, relative difference) of every value that moved or is missing on a side."""
+    """(case, metric, gold, current, relative difference) of every value that moved or is on one side only."""
     rows = []
     for case in sorted(set(gold) | set(current)):
         g, c = gold.get(case, {}), current.get(case, {})

@@ -36,7 +36,8 @@ METRICS = {m.name: m for m in (
     Metric("impact1_vx", "m/s", "impact", "first impact: post vx", closed_form=True),
     Metric("impact1_vy", "m/s", "impact", "first impact: post vy", closed_form=True),
     Metric("impact1_omega", "rad/s", "impact", "first impact: post spin", closed_form=True),
-    Metric("impact1_restitution", "1", "impact", "first impact: apparent restitution vy+/v0", closed_form=True),
+    Metric("impact1_restitution", "1", "impact", "first impact: apparent restitution vy+/v0",
+           closed_form=True),
     Metric("impact1_duration", "s", "impact", "first impact: contact duration", closed_form=True),
     Metric("impact1_energy_loss", "1", "impact", "first impact: fraction of kinetic energy lost",
            closed_form=True),
@@ -72,7 +73,7 @@ FIRST_IMPACT = ("impact",)
 def groups_for(case) -> tuple[str, ...]:
     kind = case.name.split("_", 1)[0]
     if kind not in GROUPS:
-        raise ValueError(f"case {case.name!r}: no metric groups for kind {kind!r} (known: {', '.join(GROUPS)})")
+        raise ValueError(f"case {case.name!r}: no metrics for kind {kind!r} (known: {', '.join(GROUPS)})")
     return GROUPS[kind]
 
 
@@ -83,7 +84,7 @@ def metric_names(case, groups) -> list[str]:
 
 
 def kinetic_energy(body, v: dict) -> float:
-    """0.5 m |v|² + 0.5 I ω² of ``body`` (an edem.case.Body) at velocity ``v`` (vx, vy, omega), J per metre."""
+    """½ m |v|² + ½ I ω² (J per metre) of ``body`` (an edem.case.Body) at ``v`` (vx, vy, omega)."""
     return 0.5 * body.mass * (v["vx"] ** 2 + v["vy"] ** 2) + 0.5 * body.inertia * v["omega"] ** 2
 
 
@@ -102,7 +103,7 @@ def _impact(case, result) -> dict[str, float]:
     out = {"impact1_vx": post["vx"], "impact1_vy": post["vy"], "impact1_omega": post["omega"],
            "impact1_restitution": -post["vy"] / pre["vy"],
            "impact1_energy_loss": 1.0 - kinetic_energy(body, post) / ke}
-    if first["t_end"] > first["t_start"]:  # a rigid impact (the analytic engine's, non-circles) has no duration
+    if first["t_end"] > first["t_start"]:  # a rigid impact (the analytic engine's) takes no time
         out["impact1_duration"] = first["t_end"] - first["t_start"]
     return out
 
@@ -140,7 +141,7 @@ def _launch(case, result) -> dict[str, float]:
 
 
 def momenta(case, states) -> tuple[np.ndarray, float]:
-    """Linear momentum (2,) and angular momentum about the origin of ``states`` (dicts of x, y, vx, vy, omega)."""
+    """Linear momentum (2,) and angular momentum about the origin of ``states`` (x, y, vx, vy, omega)."""
     p, ang = np.zeros(2), 0.0
     for body, s in zip(case.bodies, states, strict=True):
         p += body.mass * np.array([s["vx"], s["vy"]])
@@ -150,8 +151,8 @@ def momenta(case, states) -> tuple[np.ndarray, float]:
 
 def _collide(case, result) -> dict[str, float]:
     out = {}
-    start = [{"x": b.position[0], "y": b.position[1], "vx": b.velocity[0], "vy": b.velocity[1], "omega": b.spin}
-             for b in case.bodies]
+    start = [{"x": b.position[0], "y": b.position[1], "vx": b.velocity[0], "vy": b.velocity[1],
+              "omega": b.spin} for b in case.bodies]
     hits = [episodes(result, k, "body:") for k in (0, 1)]
     if all(hits):
         pre = post = 0.0

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from .metrics import METRICS
 
-DPI = 110
+DPI = 80
 QUANTITIES = {"x": "x (m)", "y": "y (m)", "angle": "angle (rad)", "omega": "ω (rad/s)"}
 
 

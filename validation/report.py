@@ -18,10 +18,12 @@ from pathlib import Path
 from edem.output import replace_dir
 
 from . import families, plots
+from .metrics import METRICS
 
 PRESERVED = ("bench",)
 """Sub-folders of the report folder that belong to other commands (``edem bench``) and are kept."""
-STATUS_ORDER = ("pass", "explained", "fail", "error", "missing", "refused", "info", "not comparable")
+STATUS_ORDER = ("pass", "explained", "fail", "error", "missing", "refused", "info", "not comparable",
+                "reference")
 
 
 def _g(v, digits: int = 6) -> str:
@@ -119,15 +121,16 @@ def _row_cells(r) -> list[str]:
 
 def _header(doc: Doc, ev):
     hd = ev.header
-    dirty = {True: " (uncommitted changes)", False: "", None: " (git status unknown)"}[hd["uncommitted_changes"]]
+    flags = {True: " (uncommitted changes)", False: "", None: " (git status unknown)"}
+    dirty = flags[hd["uncommitted_changes"]]
     doc.table(["item", "value"], [
         ["commit", hd["commit"] + dirty], ["date (UTC)", hd["date"]], ["Python", hd["python"]],
         ["numpy", hd["numpy"]], ["pymunk", hd["pymunk"]], ["Chipmunk", hd["chipmunk"]], ["YADE", hd["yade"]],
         ["engines", ", ".join(hd["engines"])], ["mode", "--quick" if hd["quick"] else "full"],
         ["workers", str(hd["workers"])], ["wall time", f"{hd.get('wall_time_s', 0.0):.0f} s"]])
     doc.table(["case", "dt (s)", "k_n (N/m per m)", "e", "μ", "duration (s)"],
-              [[c["case"], _g(c["dt"], 4), _g(c["stiffness"], 3), _g(c["restitution"], 3), _g(c["friction"], 3),
-                _g(c["duration"], 3)] for c in hd["cases"]])
+              [[c["case"], _g(c["dt"], 4), _g(c["stiffness"], 3), _g(c["restitution"], 3),
+                _g(c["friction"], 3), _g(c["duration"], 3)] for c in hd["cases"]])
 
 
 def _summary(doc: Doc, ev, counts: dict, failed: list[str]):
@@ -170,17 +173,25 @@ def _cases(doc: Doc, ev, plot_dir: Path):
                     f"{case.name} energy")
 
 
+def _metrics(doc: Doc):
+    doc.h(2, "Metrics")
+    doc.table(["metric", "unit", "what", "reference"],
+              [[m.name, m.unit, m.description, "exact: conservation" if m.exact is not None else
+                "analytic where it gives one, else the core" if m.closed_form else "the core"]
+               for m in METRICS.values()])
+
+
 def _claims(doc: Doc, ev):
     doc.h(2, "Claims")
     doc.p("The seed's findings as measured claims. The core's verdict is checked; the other engines' are "
-          f"reported. 'differ' needs a relative difference above {families.NOISE:.0%}; values are listed per case "
-          "in the claim's order.")
+          f"reported. 'differ' needs a relative difference above {families.NOISE:.0%}; values are listed per "
+          "case in the claim's order.")
     doc.table(["claim", "engine", "verdict", "status", "measured"],
               [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
 
 
 def _tilt(doc: Doc, ev, plot_dir: Path):
-    if not ev.tilt_curves:
+    if not ev.plan.tilt_cases:
         return
     doc.h(2, "Tilt sweep")
     doc.p(f"{families.TILT_CASE} turned to each tilt, first impact only. Not run: {families.TILT_SKIPPED}.")
@@ -196,7 +207,10 @@ def _tilt(doc: Doc, ev, plot_dir: Path):
                 data["tilt"].append(tilt)
                 for k in families.TILT_METRICS:
                     data[k].append(m.get(k, float("nan")))
-    doc.img(plots.tilt_sweep(ev.tilt_curves, points, plot_dir / "tilt_sweep.png"), "tilt sweep")
+    if ev.tilt_curves:
+        doc.img(plots.tilt_sweep(ev.tilt_curves, points, plot_dir / "tilt_sweep.png"), "tilt sweep")
+    else:
+        doc.p("No analytic curves: the analytic engine did not run on every tilt.")
 
 
 def _convergence(doc: Doc, ev, plot_dir: Path):
@@ -216,6 +230,10 @@ def _convergence(doc: Doc, ev, plot_dir: Path):
         doc.img(plots.convergence(res, plot_dir / f"convergence_{fam.name}.png"), f"convergence {fam.name}")
 
 
+def _repr(v) -> str:
+    return "" if v is None else repr(v)
+
+
 def _csv(path: Path, head: list[str], rows: list[list]):
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
@@ -225,12 +243,12 @@ def _csv(path: Path, head: list[str], rows: list[list]):
 
 def _write_csvs(ev, folder: Path):
     _csv(folder / "results.csv",
-         ["case", "metric", "unit", "engine", "reference", "source", "value", "abs_error", "rel_error", "rtol",
-          "atol", "bias", "tolerance_scale", "status", "tolerance_status", "reason", "message"],
-         [[r.case, r.metric, r.unit, r.engine, "" if r.reference is None else repr(r.reference), r.source,
-           "" if r.value is None else repr(r.value), "" if r.abs_error is None else repr(r.abs_error),
-           "" if r.rel_error is None else repr(r.rel_error), r.tolerance.rtol, r.tolerance.atol, r.tolerance.bias,
-           r.scale, r.status, r.tolerance.status or "", r.tolerance.reason, r.message] for r in ev.rows])
+         ["case", "metric", "unit", "engine", "reference", "source", "value", "abs_error", "rel_error",
+          "rtol", "atol", "bias", "tolerance_scale", "status", "tolerance_status", "reason", "message"],
+         [[r.case, r.metric, r.unit, r.engine, _repr(r.reference), r.source, _repr(r.value),
+           _repr(r.abs_error), _repr(r.rel_error),
+           *((t.rtol, t.atol, t.bias, r.scale, r.status, t.status or "", t.reason) if (t := r.tolerance)
+             else ("", "", "", r.scale, r.status, "", "")), r.message] for r in ev.rows])
     _csv(folder / "claims.csv", ["claim", "engine", "verdict", "status", "measured"],
          [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
     _csv(folder / "convergence.csv",
@@ -250,6 +268,7 @@ def build(ev, folder: Path, counts: dict, failed: list[str]) -> Doc:
     _header(doc, ev)
     _summary(doc, ev, counts, failed)
     _claims(doc, ev)
+    _metrics(doc)
     _cases(doc, ev, plot_dir)
     _tilt(doc, ev, plot_dir)
     _convergence(doc, ev, plot_dir)
@@ -262,6 +281,7 @@ def write(ev, out: Path, counts: dict, failed: list[str]) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    tmp.chmod(0o755)  # mkdtemp's 0700 would become the report folder's
     try:
         doc = build(ev, tmp, counts, failed)
         (tmp / "index.md").write_text(doc.markdown(tmp))

@@ -1,8 +1,10 @@
-"""The runs behind ``edem validate``: independent jobs (a case in one engine), run serially, in a local process
-pool or on a Dask cluster, always returned in job order with the same results.
+"""The runs behind ``edem validate``: independent jobs (a case in one engine), run serially, in a local
+process pool or on a Dask cluster, always returned in job order with the same results.
 
 A job never raises: an engine's EngineMissing, EngineRefusal and every other error (EngineFailure,
 SimulationBlowUp, a bug) become its outcome's status ``missing``, ``refused`` or ``error`` with the message.
+With one worker the jobs run in this process, so a test can monkeypatch an engine or
+``validation.metrics.extract`` (tests/test_validate.py injects a wrong core value that way).
 """
 
 from __future__ import annotations
@@ -57,14 +59,16 @@ def run_job(job: Job) -> Outcome:
     except EdemError as exc:
         result, status, message = None, "error", f"{type(exc).__name__}: {exc}"
     except Exception as exc:  # noqa: BLE001 - an adapter's bug is reported as that run's error, not a crash
-        result, status, message = None, "error", f"{type(exc).__name__} (a bug in the engine or adapter): {exc}"
+        result, status = None, "error"
+        message = f"{type(exc).__name__} (a bug in the engine or adapter): {exc}"
     return Outcome(job, status, result, message, time.perf_counter() - start)
 
 
 def _progress(total: int):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc="edem validate", unit="run", file=sys.stderr, disable=not sys.stderr.isatty())
+    return tqdm(total=total, desc="edem validate", unit="run", file=sys.stderr,
+                disable=not sys.stderr.isatty())
 
 
 def run_jobs(jobs: list[Job], workers: int = 1, scheduler: str | None = None) -> list[Outcome]:
@@ -93,14 +97,14 @@ def run_jobs(jobs: list[Job], workers: int = 1, scheduler: str | None = None) ->
 
 
 def connect(scheduler: str):
-    """A dask.distributed Client on ``scheduler``; EdemError (bad input) when Dask is absent or unreachable."""
+    """A dask.distributed Client on ``scheduler``; EdemError (bad input) if Dask is absent or unreachable."""
     try:
         from dask.distributed import Client
     except ImportError:
-        raise EdemError("--dask-scheduler: dask.distributed is not installed: pip install 'dask[distributed]'") \
-            from None
+        raise EdemError("--dask-scheduler: dask.distributed is not installed: "
+                        "pip install 'dask[distributed]'") from None
     try:
-        return Client(scheduler, timeout="10s")
+        return Client(scheduler, timeout="5s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise EdemError(f"--dask-scheduler: cannot connect to {scheduler!r}: {exc}") from None
 

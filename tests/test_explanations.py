@@ -1,0 +1,156 @@
+"""The explanations behind validation/tolerances.toml, each pinned by a measurement that would change if
+the explanation were wrong. Every test prints what it measured before it asserts."""
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from edem.case import load_case
+from edem.engines import run_engine
+from edem.restitution import clipped_duration, damping_ratio
+from reference.impact_theory import wall_impact
+from validation import families, metrics
+
+CASES = Path(__file__).resolve().parents[1] / "validation" / "cases"
+
+
+def seed(name):
+    return load_case(CASES / f"{name}.toml")
+
+
+def first(case, spec, groups=("impact",)):
+    return metrics.extract(case, run_engine(spec, case), groups, closed_form_only=spec == "analytic")
+
+
+def rel(value, ref):
+    return value / ref - 1.0
+
+
+@pytest.mark.parametrize("name", ["drop_ar20_mu05", "launch_circle"])
+def test_cundall_strack_spring_explains_the_friction_offsets(name):
+    """With k_t/k_n = 1 the core's post-impact vx is tens of % below rigid Coulomb theory; a stiff tangential
+    spring (k_t/k_n = 100) brings it within a few %: the offset is the spring's, not the geometry's."""
+    case = families.first_impact(seed(name))
+    rigid = first(case, "analytic")
+    soft = first(case, "edem")
+    stiff = first(families.with_kt_ratio(case, 100.0), "edem")
+    for m in ("impact1_vx", "impact1_omega"):
+        print(f"{name} {m}: rigid {rigid[m]:.4f}, k_t/k_n = 1: {soft[m]:.4f} "
+              f"({rel(soft[m], rigid[m]):+.1%}), k_t/k_n = 100: {stiff[m]:.4f} "
+              f"({rel(stiff[m], rigid[m]):+.1%})")
+    assert rel(soft["impact1_vx"], rigid["impact1_vx"]) < -0.2
+    assert abs(rel(stiff["impact1_vx"], rigid["impact1_vx"])) < 0.03
+    assert abs(rel(stiff["impact1_omega"], rigid["impact1_omega"])) < 0.03
+
+
+def test_oblique_collision_offset_is_finite_stiffness():
+    """The core's oblique collision is 14% (vx) and 21% (body 1's spin) off rigid theory at k_n = 1e7, and the
+    offset falls as k^-1/2: 100 times stiffer, ten times closer."""
+    case = seed("collide_oblique")
+    rigid = first(case, "analytic", ("collide",))
+    errors = {}
+    for k in (1e7, 1e9):
+        got = first(replace(families.with_stiffness(case, k), duration=0.01), "edem", ("collide",))
+        errors[k] = {m: rel(got[m], rigid[m]) for m in ("body0_vx", "body1_omega")}
+        print(f"k_n = {k:.0e}: " + ", ".join(f"{m} {e:+.2%}" for m, e in errors[k].items()))
+    for m in ("body0_vx", "body1_omega"):
+        assert abs(errors[1e7][m]) > 0.1
+        assert abs(errors[1e9][m]) < 0.03
+        assert 5 < errors[1e7][m] / errors[1e9][m] < 20   # sqrt(100) = 10
+
+
+def test_circle_contact_lasts_the_clipped_time_plus_the_overlap_tail():
+    """An impact episode lasts until the overlap is 0; the spring-dashpot's force returns to 0 earlier, after
+    2 arccos(ζ)/ω_d; the rest is the tail c/k = 2ζ√(m/k), in which the circle leaves at its rebound speed."""
+    case = families.first_impact(seed("launch_circle"))
+    m, k = case.bodies[0].mass, case.contact.stiffness
+    zeta = damping_ratio(case.contact.restitution)
+    force_time = clipped_duration(zeta, math.sqrt(k / m))
+    tail = 2.0 * zeta * math.sqrt(m / k)
+    got = first(case, "edem")["impact1_duration"]
+    print(f"episode {got * 1e3:.4f} ms; force-clipped {force_time * 1e3:.4f} ms + tail {tail * 1e3:.4f} ms "
+          f"= {(force_time + tail) * 1e3:.4f} ms")
+    assert got == pytest.approx(force_time + tail, rel=0.02)
+    assert got > 1.08 * force_time
+
+
+def test_pymunk_even_polygon_spins_on_a_central_impact():
+    """With the vertices at t_i = 2π(i + ½)/N an even N has an edge at each tip: two vertices touch at once
+    and pymunk's sequential impulses resolve them unevenly; an odd N has a vertex there and no spin."""
+    case = seed("collide_headon")
+    spins = {n: first(case, f"pymunk:{n}", ("collide",))["body0_omega"] for n in (63, 64, 65)}
+    print("head-on spin of body 0 (rad/s): " + ", ".join(f"N = {n}: {w:.3g}" for n, w in spins.items()))
+    assert abs(spins[64]) > 2.0
+    assert abs(spins[63]) < 1e-9 and abs(spins[65]) < 1e-9
+
+
+def test_pymunk_applies_newton_restitution_with_coulomb_capped_friction():
+    """The launched rectangle's corner impact (initial slip that reverses): pymunk matches Newton's kinematic
+    restitution with a Coulomb-capped friction impulse, not Stronge's energetic law of the analytic engine."""
+    case = seed("launch_rectangle")
+    analytic = run_engine("analytic", case)
+    detail = analytic.parameters["first_impact"]
+    body, e, mu, t = case.bodies[0], case.contact.restitution, case.contact.friction, detail["t"]
+    v = np.array(body.velocity) + np.array(case.gravity) * t
+    centre = np.array(body.position) + np.array(body.velocity) * t + 0.5 * np.array(case.gravity) * t * t
+    rx, ry = np.array(detail["contact_point"]) - centre
+    m, inertia = body.mass, body.inertia
+    w_nt = -rx * ry / inertia
+    mobility = np.array([[1 / m + ry * ry / inertia, w_nt], [w_nt, 1 / m + rx * rx / inertia]])
+    p_t, p_n = np.linalg.solve(mobility, [-v[0], -(1.0 + e) * v[1]])   # stick: slip 0, normal velocity −e v
+    if abs(p_t) > mu * p_n:   # slide: the friction impulse capped at μ p_n
+        s = math.copysign(1.0, p_t)
+        p_n = -(1.0 + e) * v[1] / (mobility[1, 0] * s * mu + mobility[1, 1])
+        p_t = s * mu * p_n
+    newton = {"impact1_vx": v[0] + p_t / m, "impact1_vy": v[1] + p_n / m,
+              "impact1_omega": (rx * p_n - ry * p_t) / inertia}
+    stronge = wall_impact(m, inertia, (rx, ry), (0.0, 1.0), v, 0.0, e, mu)
+    got = first(case, "pymunk")
+    for key, s_value in zip(newton, (stronge.vx, stronge.vy, stronge.omega), strict=True):
+        print(f"{key}: pymunk {got[key]:.5f}, Newton + Coulomb {newton[key]:.5f}, Stronge {s_value:.5f}")
+        assert got[key] == pytest.approx(newton[key], rel=2e-3)
+    assert abs(rel(newton["impact1_vx"], stronge.vx)) > 0.2
+
+
+def test_translational_dashpot_mass_explains_yades_restitution():
+    """A dashpot sized with the translational mass (YADE's) gives the contact e' = 0.746 at a/b = 2, tilt 30°
+    (notes); the core with damping_mass = "translational" and YADE (9 spheres at k_n = 1e9, where one sphere
+    touches) both follow the analytic impact at e', not at e."""
+    case = families.first_impact(seed("drop_ar20_mu00"))
+    analytic = run_engine("analytic", case)
+    e_prime = families.translational_dashpot_restitution(case, analytic)
+    at_e = first(case, "analytic")
+    at_e_prime = first(families.with_restitution(case, e_prime), "analytic")
+    core = first(replace(case, contact=replace(case.contact, damping_mass="translational")), "edem")
+    print(f"e' = {e_prime:.4f}; omega: theory at e {at_e['impact1_omega']:.3f}, at e' "
+          f"{at_e_prime['impact1_omega']:.3f}, core (translational) {core['impact1_omega']:.3f}")
+    assert e_prime == pytest.approx(0.746, abs=1e-3)
+    assert core["impact1_omega"] == pytest.approx(at_e_prime["impact1_omega"], rel=0.01)
+    assert abs(rel(core["impact1_omega"], at_e["impact1_omega"])) > 0.02
+    stiff = families.first_impact(families.with_stiffness(seed("drop_ar20_mu00"), families.CLUMP_STIFFNESS))
+    yade = first(stiff, "yade-clump:9")
+    print(f"YADE clump 9 at k_n = 1e9: omega {yade['impact1_omega']:.3f}")
+    assert yade["impact1_omega"] == pytest.approx(at_e_prime["impact1_omega"], rel=0.01)
+
+
+def test_clump_spheres_touch_together_when_the_overlap_spans_them():
+    """At k_n = 1e7 the 0.4 mm overlap reaches the neighbours of the lowest sphere once they are close (large
+    n): their springs add, the contact gets shorter and the spin drifts from theory; at 1e9 (0.04 mm) n = 9,
+    17 and 33 all touch with one sphere and agree with the analytic impact at e'."""
+    drop = seed("drop_ar20_mu00")
+    soft = families.first_impact(drop)
+    stiff = families.first_impact(families.with_stiffness(drop, families.CLUMP_STIFFNESS))
+    e_prime = families.translational_dashpot_restitution(soft, run_engine("analytic", soft))
+    theory = first(families.with_restitution(soft, e_prime), "analytic")["impact1_omega"]
+    got = {(k, n): first(c, f"yade-clump:{n}") for k, c in ((1e7, soft), (1e9, stiff)) for n in (9, 33)}
+    got[(1e9, 17)] = first(stiff, "yade-clump:17")
+    for (k, n), m in sorted(got.items()):
+        print(f"k_n = {k:.0e}, n = {n}: omega {m['impact1_omega']:.3f} (theory at e' {theory:.3f}), "
+              f"contact {m['impact1_duration'] * 1e3:.4f} ms")
+    assert got[(1e7, 33)]["impact1_duration"] < 0.75 * got[(1e7, 9)]["impact1_duration"]
+    assert abs(rel(got[(1e7, 33)]["impact1_omega"], theory)) > 0.05
+    for n in (9, 17, 33):
+        assert got[(1e9, n)]["impact1_omega"] == pytest.approx(theory, rel=0.01)

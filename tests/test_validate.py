@@ -1,0 +1,229 @@
+"""``edem validate`` end to end: the quick run for real, failures named on stderr, --tolerance-scale, missing,
+refused and failing engines, every class of bad input, the atomic report, and serial = parallel = Dask."""
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from edem.case import load_case
+from edem.cli import main as edem
+from edem.errors import EngineMissing, EngineRefusal, SimulationBlowUp
+from validation import families, metrics, report
+from validation.runner import Job, run_jobs
+
+CASES = Path(__file__).resolve().parents[1] / "validation" / "cases"
+SMALL = ["--cases", "collide_headon", "--engines", "edem,analytic", "--workers", "1"]
+"""A run of a few seconds: the head-on collision in the core, against two-body impact theory."""
+
+
+def validate(tmp_path, *argv, out="report"):
+    return edem(["validate", "--out", str(tmp_path / out), *argv])
+
+
+def test_quick_run_end_to_end(tmp_path, capsys):
+    """The CI subset, every engine for real (YADE and pymunk included): exit 0 and a complete report."""
+    status = validate(tmp_path, "--quick", "--workers", "2")
+    out, err = capsys.readouterr()
+    print(out, err)
+    assert status == 0, err
+    folder = tmp_path / "report"
+    for name in ("index.md", "index.html", "results.csv", "claims.csv", "convergence.csv"):
+        assert (folder / name).stat().st_size > 0, name
+    plots = sorted(p.name for p in (folder / "plots").glob("*.png"))
+    assert "drop_ar20_mu00_trajectory.png" in plots and "convergence_pymunk-N.png" in plots
+    html = (folder / "index.html").read_text()
+    assert "data:image/png;base64," in html and "src='plots/" not in html   # self-contained
+    text = (folder / "index.md").read_text()
+    for word in ("commit", "Chipmunk", "YADE", "k_n (N/m per m)", "## Claims", "## Convergence"):
+        assert word in text, word
+    assert "missing" not in (folder / "results.csv").read_text().split("\n", 1)[1]
+
+
+def test_wrong_core_value_fails_and_names_the_check(tmp_path, capsys, monkeypatch):
+    """A core value 5% off (injected in-process: --workers 1 runs in this process) fails the run."""
+    real = metrics.extract
+
+    def wrong(case, result, groups, closed_form_only=False):
+        values = real(case, result, groups, closed_form_only)
+        if result.engine == "edem" and "body0_vx" in values:
+            values["body0_vx"] *= 1.05
+        return values
+
+    monkeypatch.setattr(metrics, "extract", wrong)
+    assert validate(tmp_path, *SMALL) == 1
+    err = capsys.readouterr().err
+    print(err)
+    assert "FAIL collide_headon body0_vx [edem]: value -0.83" in err
+    assert "reference -0.8 (analytic" in err and "tolerance rtol 0.002" in err
+    assert "body1_vx" not in err
+
+
+def test_tolerance_scale_tightens_to_failure(tmp_path, capsys):
+    assert validate(tmp_path, *SMALL) == 0
+    assert validate(tmp_path, *SMALL, "--tolerance-scale", "1e-3") == 1
+    err = capsys.readouterr().err
+    print(err)
+    assert "FAIL collide_headon body0_vx [edem]" in err and "rtol 2e-06" in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--cases", "nothing*"], "--cases: 'nothing*' matches no validation case"),
+    (["--cases", "pour_*"], "--cases: 'pour_*' matches no validation case"),
+    (["--quick", "--cases", "launch_*"], "matches no validation case in the --quick subset"),
+    (["--engines", "bullet"], "--engines: unknown engine 'bullet'"),
+    (["--engines", "pymunk:many"], "--engines: the resolution in 'pymunk:many' must be a positive integer"),
+    (["--engines", "analytic:3"], "--engines: analytic takes no resolution"),
+    (["--engines", ","], "--engines: no engine given"),
+    (["--workers", "0"], "--workers: must be at least 1, got 0"),
+    (["--tolerance-scale", "0"], "--tolerance-scale: must be a positive number, got 0.0"),
+    (["--tolerance-scale", "-1"], "--tolerance-scale: must be a positive number"),
+    (["--tolerance-scale", "nan"], "--tolerance-scale: must be a positive number, got nan"),
+    (["--update-gold", "--quick"], "--update-gold: needs a full run of the core"),
+    (["--tolerances", "/nonexistent/t.toml"], "/nonexistent/t.toml: file: not found"),
+])
+def test_bad_input_exits_2(tmp_path, capsys, argv, message):
+    assert validate(tmp_path, *argv) == 2
+    err = capsys.readouterr().err
+    print(err)
+    assert message in err
+    assert not (tmp_path / "report").exists()
+
+
+def test_bad_tolerances_file_exits_2(tmp_path, capsys):
+    path = tmp_path / "t.toml"
+    path.write_text('[[tolerance]]\ncases = "*"\nmetric = "*"\nengines = "*"\nrtol = 0.1\nreason = "r"\n')
+    assert validate(tmp_path, *SMALL, "--tolerances", str(path)) == 2
+    assert f"{path}: tolerance[0].atol: missing field" in capsys.readouterr().err
+    path.write_text('[[tolerance]]\ncases = "drop_*"\nmetric = "*"\nengines = "*"\nrtol = 0.1\natol = 0\n'
+                    'reason = "r"\n')
+    assert validate(tmp_path, *SMALL, "--tolerances", str(path)) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: tolerance: no entry for case 'collide_headon', metric 'body0_vx'" in err
+
+
+def test_bad_out_and_dask_exit_2(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    assert validate(tmp_path, *SMALL, out="file") == 2
+    assert "--out: " in capsys.readouterr().err
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "mine.txt").write_text("keep")
+    assert validate(tmp_path, *SMALL, out="notes") == 2
+    assert "holds files but no report" in capsys.readouterr().err
+    assert (tmp_path / "notes" / "mine.txt").read_text() == "keep"
+    assert validate(tmp_path, *SMALL, "--dask-scheduler", "tcp://127.0.0.1:9") == 2
+    assert "--dask-scheduler: cannot connect to 'tcp://127.0.0.1:9'" in capsys.readouterr().err
+
+
+def _pymunk_raises(monkeypatch, exc):
+    import reference.pymunk_engine as engine
+
+    def run(case, resolution=64, **kw):
+        raise exc
+
+    monkeypatch.setattr(engine, "run", run)
+
+
+def test_missing_engine_fails_unless_allowed(tmp_path, capsys, monkeypatch):
+    _pymunk_raises(monkeypatch, EngineMissing("pymunk is not installed: pip install pymunk"))
+    argv = ["--cases", "collide_headon", "--engines", "edem,analytic,pymunk", "--workers", "1"]
+    assert validate(tmp_path, *argv) == 1
+    captured = capsys.readouterr()
+    assert "MISSING engine pymunk:64: pymunk is not installed" in captured.err
+    assert "missing" in captured.out
+    rows = (tmp_path / "report" / "results.csv").read_text().splitlines()
+    assert all(",missing," in r for r in rows if ",pymunk:64," in r)
+    assert validate(tmp_path, *argv, "--allow-missing") == 0
+    assert "MISSING engine pymunk:64" in capsys.readouterr().err
+
+
+def test_refused_engine_is_shown_not_failed(tmp_path, capsys, monkeypatch):
+    _pymunk_raises(monkeypatch, EngineRefusal("pymunk: cannot model this"))
+    assert validate(tmp_path, "--cases", "collide_headon", "--engines", "edem,analytic,pymunk",
+                    "--workers", "1") == 0
+    assert "refused" in capsys.readouterr().out
+    text = (tmp_path / "report" / "index.md").read_text()
+    assert "| refused |" in text and "pymunk: cannot model this" in text
+
+
+def test_engine_error_fails(tmp_path, capsys, monkeypatch):
+    _pymunk_raises(monkeypatch, SimulationBlowUp("pymunk: non-finite state"))
+    assert validate(tmp_path, "--cases", "collide_headon", "--engines", "edem,analytic,pymunk",
+                    "--workers", "1") == 1
+    assert "ERROR collide_headon body0_vx [pymunk:64]" in capsys.readouterr().err
+
+
+def test_interrupted_report_leaves_the_previous_one(tmp_path, capsys, monkeypatch):
+    assert validate(tmp_path, *SMALL) == 0
+    folder = tmp_path / "report"
+    (folder / "bench").mkdir()
+    (folder / "bench" / "index.md").write_text("bench results")
+    before = {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+    def crash(*args):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(report, "_write_csvs", crash)   # after the plots and index files are written
+    with pytest.raises(RuntimeError, match="disk full"):
+        validate(tmp_path, *SMALL)
+    after = {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    assert after == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]   # no temporary folder left
+    monkeypatch.undo()
+    assert validate(tmp_path, *SMALL) == 0
+    assert (folder / "bench" / "index.md").read_text() == "bench results"   # edem bench's output is kept
+
+
+def _small_jobs():
+    drop = load_case(CASES / "drop_ar20_mu00.toml")
+    first = families.first_impact(drop)
+    collide = load_case(CASES / "collide_headon.toml")
+    return [Job(collide, "edem", ("collide",)), Job(first, "pymunk:16", ("impact",)),
+            Job(first, "edem", ("impact",)), Job(first, "analytic", ("impact",)),
+            Job(replace(first, name="tiny_dt"), "edem", ("impact",))]
+
+
+def _same(a, b):
+    assert [o.job.key for o in a] == [o.job.key for o in b]
+    for x, y in zip(a, b, strict=True):
+        assert x.status == y.status == "ok", (x.message, y.message)
+        mx = metrics.extract(x.job.case, x.result, x.job.groups)
+        my = metrics.extract(y.job.case, y.result, y.job.groups)
+        assert mx == my, x.job.key
+        for col in ("t", "x", "y", "angle", "vx", "vy", "omega"):
+            assert (x.result.trajectory[col] == y.result.trajectory[col]).all()
+
+
+def test_serial_and_parallel_runs_agree():
+    jobs = _small_jobs()
+    _same(run_jobs(jobs, workers=1), run_jobs(jobs, workers=2))
+
+
+def test_dask_runs_agree_with_serial():
+    distributed = pytest.importorskip("dask.distributed")
+    jobs = _small_jobs()
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        remote = run_jobs(jobs, scheduler=cluster.scheduler_address)
+    _same(run_jobs(jobs, workers=1), remote)
+
+
+def test_progress_bar_only_on_a_terminal():
+    from validation.runner import _progress
+
+    bar = _progress(3)
+    assert bar.disable   # pytest captures stderr: not a TTY
+    bar.close()
+
+
+def test_first_impact_case_keeps_the_impact_speed():
+    drop = load_case(CASES / "drop_ar20_mu00.toml")
+    first = families.first_impact(drop)
+    v0 = math.sqrt(2 * 9.81 * families.height(drop))
+    gap = families.height(first)
+    speed = math.sqrt(first.bodies[0].velocity[1] ** 2 + 2 * 9.81 * gap)
+    print(f"v0 {v0:.9f} m/s, gap {gap:.3g} m, speed at contact {speed:.9f} m/s, "
+          f"duration {first.duration:.4g} s")
+    assert speed == pytest.approx(v0, rel=1e-12)
+    assert first.duration < 0.1 * drop.duration
