@@ -30,7 +30,13 @@ from edem.shapes import CIRCLE, ELLIPSE, RECTANGLE
 from edem.timestep import default_dt
 
 ITERATIONS = 30
-"""Solver sweeps per step; pymunk's default 10 leaves frictional impacts unconverged (see docs/engines)."""
+"""Fewest solver sweeps per step; pymunk's default 10 leaves frictional impacts unconverged (docs/engines)."""
+
+
+def default_iterations(resolution: int) -> int:
+    """Sweeps that converge a polygon's face contact: two vertices whose lever arms differ by ~2b·sin(π/N)
+    make a nearly singular system for Gauss–Seidel, which needs about N²/4 sweeps (docs/engines/pymunk.md)."""
+    return max(ITERATIONS, resolution * resolution // 4)
 COLLISION_SLOP = 1e-6
 """Overlap (m) pymunk leaves uncorrected; its default 0.1 is meant for pixels."""
 WALL_SCALE = 1000.0
@@ -114,8 +120,8 @@ def _own_mass(pymunk, shape, spec) -> tuple[float, float]:
     return m, pymunk.moment_for_poly(m, shape.get_vertices())
 
 
-def build(case, resolution: int = 64, own_mass: bool = False, iterations: int = ITERATIONS) -> Model:
-    """The pymunk space for ``case``, ready to step."""
+def build(case, resolution: int = 64, own_mass: bool = False, iterations: int | None = None) -> Model:
+    """The pymunk space for ``case``, ready to step (``iterations`` default: :func:`default_iterations`)."""
     pymunk = _pymunk()
     if resolution < 3 and any(b.shape.code == ELLIPSE for b in case.bodies):
         raise EngineRefusal(f"pymunk: an ellipse polygon needs 3 or more vertices, got {resolution}")
@@ -123,7 +129,7 @@ def build(case, resolution: int = 64, own_mass: bool = False, iterations: int = 
     space.gravity = case.gravity
     space.collision_slop = COLLISION_SLOP
     space.damping = 1.0
-    space.iterations = iterations
+    space.iterations = default_iterations(resolution) if iterations is None else iterations
     space.sleep_time_threshold = math.inf
     owner, bodies = {}, []
     for k, spec in enumerate(case.bodies):
@@ -190,7 +196,7 @@ def _parameters(case, model: Model, resolution: int, own_mass: bool, dt: float, 
     }
 
 
-def run(case, resolution: int = 64, own_mass: bool = False, iterations: int = ITERATIONS) -> RunResult:
+def run(case, resolution: int = 64, own_mass: bool = False, iterations: int | None = None) -> RunResult:
     """Run ``case`` in pymunk: ellipses as ``resolution``-gons, masses from the case unless ``own_mass``,
     ``iterations`` solver sweeps per step."""
     pymunk = _pymunk()

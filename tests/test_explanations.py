@@ -77,14 +77,23 @@ def test_circle_contact_lasts_the_clipped_time_plus_the_overlap_tail():
     assert got > 1.08 * force_time
 
 
-def test_pymunk_even_polygon_spins_on_a_central_impact():
-    """With the vertices at t_i = 2π(i + ½)/N an even N has an edge at each tip: two vertices touch at once
-    and pymunk's sequential impulses resolve them unevenly; an odd N has a vertex there and no spin."""
+def test_pymunk_face_contact_needs_n_squared_sweeps():
+    """With the vertices at t_i = 2π(i + ½)/N an even N has an edge at each tip: two vertices touch at once,
+    a nearly singular system for pymunk's sequential impulses. At 30 sweeps they are resolved unevenly (a
+    spurious spin); the adapter's default N²/4 sweeps converge it; an odd N has a vertex there and no spin."""
+    from reference.pymunk_engine import run as pymunk_run
+
     case = seed("collide_headon")
-    spins = {n: first(case, f"pymunk:{n}", ("collide",))["body0_omega"] for n in (63, 64, 65)}
-    print("head-on spin of body 0 (rad/s): " + ", ".join(f"N = {n}: {w:.3g}" for n, w in spins.items()))
-    assert abs(spins[64]) > 2.0
-    assert abs(spins[63]) < 1e-9 and abs(spins[65]) < 1e-9
+
+    def spin(n, iterations=None):
+        return pymunk_run(case, n, iterations=iterations).impacts[0]["post"]["omega"]
+
+    spins = {"N = 64, 30 sweeps": spin(64, 30), "N = 64, default (1024)": spin(64),
+             "N = 63, 30 sweeps": spin(63, 30), "N = 65, 30 sweeps": spin(65, 30)}
+    print("head-on spin of body 0 (rad/s): " + ", ".join(f"{k}: {w:.3g}" for k, w in spins.items()))
+    assert abs(spins["N = 64, 30 sweeps"]) > 2.0
+    assert abs(spins["N = 64, default (1024)"]) < 0.01
+    assert abs(spins["N = 63, 30 sweeps"]) < 1e-9 and abs(spins["N = 65, 30 sweeps"]) < 1e-9
 
 
 def test_pymunk_applies_newton_restitution_with_coulomb_capped_friction():
