@@ -17,7 +17,7 @@ def __getattr__(name):  # lazy, so that importing edem.case does not pull in the
 
         return getattr(case, name)
     if name == "run":
-        from .simulate import run
+        from .fast import run_fast
 
-        return run
+        return run_fast
     raise AttributeError(name)

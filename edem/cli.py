@@ -61,7 +61,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--engine",
         default="edem",
-        help="edem | pymunk[:N] | yade-circle | yade-clump[:n] | analytic (default: edem)",
+        help="edem | edem-reference | pymunk[:N] | yade-circle | yade-clump[:n] | analytic (default: edem)",
     )
     r.add_argument("--out", help="output folder (default: out/CASE/ENGINE)")
     r.set_defaults(func=_run)

@@ -1,8 +1,10 @@
 """The engines behind ``--engine``: the core and the reference adapters, by one spec string each.
 
-A spec is ``NAME`` or ``NAME:N`` (a resolution: the polygon's vertex count for pymunk, the clump's sphere
-count for YADE). Every engine is a function ``run(case, resolution) -> RunResult`` that raises
-``EngineMissing``, ``EngineRefusal`` or ``EngineFailure`` (from :mod:`edem.errors`) instead of crashing.
+``edem`` is the core's compiled kernels, ``edem-reference`` its straightforward per-pair Python loop (the
+reference the kernels are tested against). A spec is ``NAME`` or ``NAME:N`` (a resolution: the polygon's
+vertex count for pymunk, the clump's sphere count for YADE). Every engine is a function
+``run(case, resolution) -> RunResult`` that raises ``EngineMissing``, ``EngineRefusal`` or
+``EngineFailure`` (from :mod:`edem.errors`) instead of crashing.
 """
 
 from __future__ import annotations
@@ -13,7 +15,8 @@ from .errors import EdemError
 
 # name: (module, function, default resolution or None when the engine takes none)
 ENGINES = {
-    "edem": ("edem.simulate", "run", None),
+    "edem": ("edem.fast", "run_fast", None),
+    "edem-reference": ("edem.simulate", "run", None),
     "pymunk": ("reference.pymunk_engine", "run", 64),
     "yade-circle": ("reference.yade_engine", "run_circle", None),
     "yade-clump": ("reference.yade_engine", "run_clump", 9),
@@ -45,4 +48,6 @@ def run_engine(spec: str, case):
     name, res = parse_engine(spec)
     module, func, _ = ENGINES[name]
     runner = getattr(importlib.import_module(module), func)
-    return runner(case) if res is None else runner(case, res)
+    result = runner(case) if res is None else runner(case, res)
+    result.engine = engine_label(name, res)
+    return result

@@ -26,6 +26,7 @@ from .timestep import contact_time, default_dt, stability_limit
 
 CHECK_INTERVAL = 64
 """Steps between energy checks, as in the reference path."""
+ENERGY_COLUMNS = ("t", "kinetic", "potential", "elastic", "total")
 
 
 class System:
@@ -49,18 +50,18 @@ class System:
         par[kernels.P_SKIN] = self.lists.skin
         self.par, self.tol = par, kernels.tolerances()
         self.force, self.torque = np.zeros((n, 2)), np.zeros(n)
-        self.vel_prev, self.scratch, self.trig = np.zeros((n, 3)), np.zeros((n, 2)), np.zeros((n, 2))
-        self.work, self.pts = np.zeros((8, 3)), np.zeros((8, 4))
+        self.vel_prev, self.scratch, self.body = np.zeros((n, 3)), np.zeros((n, 2)), np.zeros((n, 4))
         self.meta = np.zeros(kernels.META_SIZE, dtype=np.int64)
         self._allocate_contacts()
-        self.steps = 0
 
     def _allocate_contacts(self) -> None:
         """Contact and event arrays for as many contacts as the neighbour arrays can yield (kept contents)."""
         cap = len(self.lists.pair_j) + 4 * len(self.lists.wall_idx)
+        old = self.ckey.shape[1] if hasattr(self, "ckey") else 0
+        if cap <= old:
+            return
         key, xi, depth = np.zeros((2, cap), dtype=np.int64), np.zeros((2, cap, 2)), np.zeros((2, cap))
-        if hasattr(self, "ckey"):
-            old = self.ckey.shape[1]
+        if old:
             key[:, :old], xi[:, :old], depth[:, :old] = self.ckey, self.cxi, self.cdepth
         self.ckey, self.cxi, self.cdepth = key, xi, depth
         self.events = np.zeros((2, cap), dtype=np.int64)
@@ -69,15 +70,17 @@ class System:
         s, li = self.state, self.lists
         return (s.pos, s.angle, s.vel, s.omega, s.code, s.a, s.b, s.mass, s.inertia, self.radius,
                 self.wall_point, self.wall_normal, self.wall_mu, self.par, self.tol, self.force, self.torque,
-                li.ref, li.pair_start, li.pair_j, li.wall_start, li.wall_idx, self.ckey, self.cxi, self.cdepth)
+                li.ref, li.pair_start, li.pair_j, li.wall_start, li.wall_idx, self.ckey, self.cxi,
+                self.cdepth)
 
-    def start(self) -> None:
-        """Build the neighbour lists and compute the forces of the initial state (step 0)."""
-        self.lists.build(self.state.pos)
-        self._allocate_contacts()
-        self.meta[kernels.M_BUILDS] = 1
+    def forces(self) -> None:
+        """Forces and torques of the current state into ``force``, ``torque`` (the contact list and its
+        springs advance as in a step); the neighbour lists are rebuilt first if some body moved too far."""
+        if self.lists.update(self.state.pos):
+            self._allocate_contacts()
+            self.meta[kernels.M_BUILDS] += 1
         arrays = self._arrays()
-        kernels.contact_forces(*arrays[:17], *arrays[18:], self.trig, self.work, self.pts, self.meta)
+        kernels.contact_forces(*arrays[:17], *arrays[18:], self.body, self.meta)
 
     def advance(self, steps: int, record: bool = False) -> int:
         """Run up to ``steps`` steps; with ``record`` stop after a step whose contact partners changed
@@ -85,18 +88,18 @@ class System:
         done = 0
         while done < steps:
             done += kernels.advance(steps - done, record, *self._arrays(), self.events, self.vel_prev,
-                                    self.scratch, self.trig, self.work, self.pts, self.meta)
+                                    self.scratch, self.body, self.meta)
             status = self.meta[kernels.M_STATUS]
             if status == kernels.GROW:
                 self.lists.grow(int(self.meta[kernels.M_NEED_PAIRS]), int(self.meta[kernels.M_NEED_WALLS]))
                 self._allocate_contacts()
             elif status == kernels.EVENT:
                 break
-        self.steps += done
         return done
 
     @property
     def changed(self) -> bool:
+        """Whether the last :meth:`advance` stopped at a change of contact partners."""
         return self.meta[kernels.M_STATUS] == kernels.EVENT
 
     def partner_changes(self) -> tuple[list, list]:
@@ -158,7 +161,7 @@ def run_fast(case, dt: float | None = None) -> RunResult:
         kin, pot, el = kinetic_energy(state), potential_energy(state, case.gravity), system.elastic_energy()
         return (t, kin, pot, el, kin + pot + el)
 
-    system.start()
+    system.forces()
     e0 = energies(0.0)
     scale = energy_scale(case, state)
     traj.record(0.0, state.table())
@@ -193,9 +196,10 @@ def run_fast(case, dt: float | None = None) -> RunResult:
         impacts=impacts.finish(), final=final_states(state.table()),
         parameters={"path": "kernels", "stiffness": case.contact.stiffness,
                     "tangential_stiffness": case.contact.tangential_stiffness,
-                    "damping_ratio": float(system.par[kernels.P_ZETA]), "damping_mass": case.contact.damping_mass,
+                    "damping_ratio": float(system.par[kernels.P_ZETA]),
+                    "damping_mass": case.contact.damping_mass,
                     "contact_time": contact_time(case), "stability_limit": stability_limit(case),
                     "integrator": "velocity Verlet (kick-drift-kick)", "skin": system.lists.skin,
                     "neighbour_builds": system.builds},
-        energy={name: energy[:, k] for k, name in enumerate(("t", "kinetic", "potential", "elastic", "total"))},
+        energy={name: energy[:, k] for k, name in enumerate(ENERGY_COLUMNS)},
     )

@@ -11,7 +11,12 @@ These are the reference path's algorithms (:mod:`edem.pencil`, :mod:`edem.geomet
   an ellipse projects onto its own axes as ``[−a, a]`` and ``[−b, b]``): such a pair has no common point
   and neither centre inside the other, so the seed's test would find it separated;
 - the pencil's tolerances are passed in (``tol``, from :func:`tolerances`), so that the cached machine
-  code always uses the values of :mod:`edem.pencil` and :mod:`edem.geometry`.
+  code always uses the values of :mod:`edem.pencil` and :mod:`edem.geometry`;
+- lengths are ``√(x² + y²)`` rather than libm's ``hypot``, and distance tests compare squares.
+
+The helpers take and return scalars and tuples only: an array passed to a compiled function costs two
+atomic reference-count updates per call, more than the arithmetic of a contact; arrays are read and
+written in the loops of :func:`contact_forces` and :func:`advance` alone.
 
 The contact list of a step is built in the reference path's order (body i ascending; its walls, then its
 partners j > i ascending), so every force is summed in the same order. A contact's key is
@@ -31,8 +36,8 @@ from numba import njit
 
 from . import geometry, pencil
 from .neighbors import build_pairs, build_walls
+from .shapes import RECTANGLE
 
-CIRCLE, ELLIPSE, RECTANGLE = 0, 1, 2  # edem.shapes codes (checked in tests/test_kernels.py)
 SEPARATION_TOL = 1e-9
 """A separating axis rejects a pair only when the gap exceeds this fraction of the largest semi-axis."""
 
@@ -53,10 +58,10 @@ META_SIZE = 10
 DONE, EVENT, GROW = 0, 1, 2
 
 
-def tolerances() -> np.ndarray:
+def tolerances() -> tuple[float, ...]:
     """The tolerances of the seed's test and the contact geometry, as the kernels take them."""
-    return np.array([pencil.DISTANCE_TOL, pencil.MERGE_TOL, pencil.DOUBLE_ROOT_TOL, pencil.RANK_TOL,
-                     geometry._ALIGN_TOL, float(pencil._NEWTON_STEPS)])
+    return (pencil.DISTANCE_TOL, pencil.MERGE_TOL, pencil.DOUBLE_ROOT_TOL, pencil.RANK_TOL,
+            geometry._ALIGN_TOL, float(pencil._NEWTON_STEPS))
 
 
 @inline
@@ -107,8 +112,9 @@ def _quadratic(q2, q1, q0, ref, double_tol):
         if x1 <= x2:
             return 2, x1, x2
         return 2, x2, x1
-    u = -q1 / (2.0 * q2)
-    v = math.sqrt(-disc) / (2.0 * abs(q2))
+    inv = 1.0 / (2.0 * q2)
+    u = -q1 * inv
+    v = math.sqrt(-disc) * abs(inv)
     if v <= double_tol * max(abs(u), ref):
         return 2, u, u
     return 0, 0.0, 0.0
@@ -116,24 +122,27 @@ def _quadratic(q2, q1, q0, ref, double_tol):
 
 @inline
 def _largest_root_monic(a, b, c):
-    s = max(abs(a), math.sqrt(abs(b)), np.cbrt(abs(c)))
+    s = max(abs(a), math.sqrt(abs(b)))
+    if abs(c) > s * s * s:  # max(|a|, √|b|, ∛|c|) with a cube root only where it wins
+        s = np.cbrt(abs(c))
     if s == 0.0:
         return 0.0
-    a, b, c = a / s, b / s / s, c / s / s / s
-    q = (a * a - 3.0 * b) / 9.0
-    r = (2.0 * a * a * a - 9.0 * a * b + 27.0 * c) / 54.0
+    inv = 1.0 / s
+    a, b, c = a * inv, b * inv * inv, c * inv * inv * inv
+    q = (a * a - 3.0 * b) * (1.0 / 9.0)
+    r = (2.0 * a * a * a - 9.0 * a * b + 27.0 * c) * (1.0 / 54.0)
     q3 = q * q * q
     if r * r < q3:
         phi = math.acos(max(-1.0, min(1.0, r / math.sqrt(q3))))
         m = -2.0 * math.sqrt(q)
         x = 0.0
         for k in range(3):
-            xk = m * math.cos((phi + 2.0 * math.pi * k) / 3.0) - a / 3.0
+            xk = m * math.cos((phi + 2.0 * math.pi * k) * (1.0 / 3.0)) - a * (1.0 / 3.0)
             if abs(xk) > abs(x):
                 x = xk
     else:
         big = -math.copysign(np.cbrt(abs(r) + math.sqrt(r * r - q3)), r)
-        x = big + (q / big if big != 0.0 else 0.0) - a / 3.0
+        x = big + (q / big if big != 0.0 else 0.0) - a * (1.0 / 3.0)
     return s * x
 
 
@@ -144,15 +153,18 @@ def _cubic_roots(t1, t2, t3, t4, tol):
     scale = max(abs(t1), abs(t2), abs(t3), abs(t4))
     if scale == 0.0:
         return 0, 0.0, 0.0, 0.0
-    t1, t2, t3, t4 = t1 / scale, t2 / scale, t3 / scale, t4 / scale
+    inv = 1.0 / scale
+    t1, t2, t3, t4 = t1 * inv, t2 * inv, t3 * inv, t4 * inv
     steps = int(tol[T_NEWTON])
     if t1 != 0.0:
-        a, b, c = t2 / t1, t3 / t1, t4 / t1
+        inv = 1.0 / t1
+        a, b, c = t2 * inv, t3 * inv, t4 * inv
         if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
             r = _polish(t1, t2, t3, t4, _largest_root_monic(a, b, c), math.inf, steps)
-            if r != 0.0 and abs(r) ** 3 * abs(t1) >= abs(t4):
-                q0 = -t4 / r
-                q1 = (q0 - t3) / r
+            if r != 0.0 and abs(r * r * r) * abs(t1) >= abs(t4):
+                inv = 1.0 / r
+                q0 = -t4 * inv
+                q1 = (q0 - t3) * inv
             else:
                 q1 = t2 + r * t1
                 q0 = t3 + r * q1
@@ -176,8 +188,8 @@ def _cubic_roots(t1, t2, t3, t4, tol):
 # The seed's test (edem.pencil.seed_contact): line pairs of the pencil and their common points
 
 @inline
-def _lines(a, h, b, g, f, c, rank_tol, out):
-    """The real lines of a degenerate member into ``out[0:2]`` (rows p, q, r); return how many."""
+def _lines(a, h, b, g, f, c, rank_tol):
+    """(count, p1, q1, r1, p2, q2, r2): the real lines of a degenerate member (pencil._lines_of_member)."""
     b11, b22, b33 = b * c - f * f, a * c - g * g, a * b - h * h
     b12, b13, b23 = f * g - h * c, h * f - b * g, g * h - a * f
     size = max(abs(a), abs(h), abs(b), abs(g), abs(f), abs(c))
@@ -187,78 +199,93 @@ def _lines(a, h, b, g, f, c, rank_tol, out):
         k, bkk = 1, b22
     if abs(b33) > abs(bkk):
         k, bkk = 2, b33
-    if abs(bkk) <= rank_tol * size * size:
+    if abs(bkk) <= rank_tol * size * size:  # a double line: the row of the largest diagonal entry
         da, db, dc = abs(a), abs(b), abs(c)
         if da >= db and da >= dc:
-            out[0, 0], out[0, 1], out[0, 2] = a, h, g
-        elif db >= dc:
-            out[0, 0], out[0, 1], out[0, 2] = h, b, f
-        else:
-            out[0, 0], out[0, 1], out[0, 2] = g, f, c
-        return 1
+            return 1, a, h, g, 0.0, 0.0, 0.0
+        if db >= dc:
+            return 1, h, b, f, 0.0, 0.0, 0.0
+        return 1, g, f, c, 0.0, 0.0, 0.0
     if bkk > 0.0:
-        return 0
-    beta = math.sqrt(-bkk)
+        return 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    inv_beta = 1.0 / math.sqrt(-bkk)
     if k == 0:
         p1, p2, p3 = b11, b12, b13
     elif k == 1:
         p1, p2, p3 = b12, b22, b23
     else:
         p1, p2, p3 = b13, b23, b33
-    p1, p2, p3 = p1 / beta, p2 / beta, p3 / beta
-    m = out[2:5]  # the rank-one matrix M + [p]x
-    m[0, 0], m[0, 1], m[0, 2] = a, h - p3, g + p2
-    m[1, 0], m[1, 1], m[1, 2] = h + p3, b, f - p1
-    m[2, 0], m[2, 1], m[2, 2] = g - p2, f + p1, c
-    best, row, col = -1.0, 0, 0
-    for i in range(3):
-        for j in range(3):
-            if abs(m[i, j]) > best:
-                best, row, col = abs(m[i, j]), i, j
-    out[0, 0], out[0, 1], out[0, 2] = m[row, 0], m[row, 1], m[row, 2]
-    out[1, 0], out[1, 1], out[1, 2] = m[0, col], m[1, col], m[2, col]
-    return 2
+    p1, p2, p3 = p1 * inv_beta, p2 * inv_beta, p3 * inv_beta
+    m = (a, h - p3, g + p2, h + p3, b, f - p1, g - p2, f + p1, c)  # M + [p]x, rank one, row-major
+    best, arg = -1.0, 0
+    for e in range(9):
+        if abs(m[e]) > best:
+            best, arg = abs(m[e]), e
+    row, col = arg // 3, arg % 3
+    return 2, m[3 * row], m[3 * row + 1], m[3 * row + 2], m[col], m[3 + col], m[6 + col]
 
 
 @inline
-def _distance(a, b, c, d, x0, x, y):
+def _on_ellipse(a, b, c, d, x0, x, y, tol):
+    """First-order distance ``|F|/|∇F|`` of (x, y) to the ellipse centred at (x0, 0) at most ``tol``."""
     u = x - x0
     gx, gy = a * u + b * y, b * u + c * y
     value = u * gx + y * gy - d
-    grad = 2.0 * _hypot(gx, gy)
-    return abs(value) / grad if grad > 0.0 else math.inf
+    grad2 = 4.0 * (gx * gx + gy * gy)
+    return grad2 > 0.0 and value * value <= tol * tol * grad2
 
 
 @inline
-def _points_on_line(p, q, r, ci, radius_i, cj, d, dist_tol, pts, n):
-    """Append to ``pts[n:]`` the line's intersections with ellipse i that lie on ellipse j; return the count."""
+def _points_on_line(p, q, r, ci, radius_i, cj, d, dist_tol):
+    """(count, x1, y1, x2, y2): the line's intersections with ellipse i that lie on ellipse j."""
     norm = _hypot(p, q)
     if norm == 0.0 or abs(r) > norm * radius_i * (1.0 + 1e-6):
-        return n
-    ux, uy = -q / norm, p / norm
-    x0, y0 = -r * p / (norm * norm), -r * q / (norm * norm)
-    a, b, c, dd = ci[0], ci[1], ci[2], ci[3]
+        return 0, 0.0, 0.0, 0.0, 0.0
+    inv = 1.0 / norm
+    ux, uy = -q * inv, p * inv
+    x0, y0 = -r * p * (inv * inv), -r * q * (inv * inv)
+    a, b, c, dd = ci
     alpha = a * ux * ux + 2.0 * b * ux * uy + c * uy * uy
     beta = a * ux * x0 + b * (ux * y0 + uy * x0) + c * uy * y0
     gamma = a * x0 * x0 + 2.0 * b * x0 * y0 + c * y0 * y0 - dd
     disc = beta * beta - alpha * gamma
-    count = 1
+    tries, t_a, t_b = 1, 0.0, 0.0
     if disc >= 0.0:
         qq = -(beta + math.copysign(math.sqrt(disc), beta))
         if qq != 0.0:
-            t_a, t_b, count = qq / alpha, gamma / qq, 2
-        else:
-            t_a, t_b = 0.0, 0.0
+            tries, t_a, t_b = 2, qq / alpha, gamma / qq
     else:
-        t_a, t_b = -beta / alpha, 0.0
-    for k in range(count):
+        t_a = -beta / alpha
+    count, x1, y1, x2, y2 = 0, 0.0, 0.0, 0.0, 0.0
+    for k in range(tries):
         t = t_a if k == 0 else t_b
         x, y = x0 + t * ux, y0 + t * uy
-        if (_distance(a, b, c, dd, 0.0, x, y) <= dist_tol
-                and _distance(cj[0], cj[1], cj[2], cj[3], d, x, y) <= dist_tol):
-            pts[n, 0], pts[n, 1] = x, y
-            n += 1
-    return n
+        if _on_ellipse(a, b, c, dd, 0.0, x, y, dist_tol) and _on_ellipse(cj[0], cj[1], cj[2], cj[3], d, x, y,
+                                                                          dist_tol):
+            if count == 0:
+                x1, y1 = x, y
+            else:
+                x2, y2 = x, y
+            count += 1
+    return count, x1, y1, x2, y2
+
+
+@inline
+def _put(pts, k, x, y):
+    """``pts`` (x0, y0, …, x3, y3) with point k replaced by (x, y)."""
+    return (x if k == 0 else pts[0], y if k == 0 else pts[1], x if k == 1 else pts[2],
+            y if k == 1 else pts[3], x if k == 2 else pts[4], y if k == 2 else pts[5],
+            x if k == 3 else pts[6], y if k == 3 else pts[7])
+
+
+@inline
+def _merge(npts, pts, x, y, tol):
+    """Add (x, y) to the ``npts`` points: into the mean with the first within ``tol``, else at the end."""
+    for k in range(npts):
+        ex, ey = x - pts[2 * k], y - pts[2 * k + 1]
+        if ex * ex + ey * ey <= tol * tol:
+            return npts, _put(pts, k, 0.5 * (x + pts[2 * k]), 0.5 * (y + pts[2 * k + 1]))
+    return npts + 1, _put(pts, npts, x, y)
 
 
 @inline
@@ -271,16 +298,21 @@ def _coefficients(c0, s0, a0, b0, ca, sa, scale):
 
 
 @inline
-def _seed_points(xi, yi, cos_i, sin_i, ai, bi, xj, yj, cos_j, sin_j, aj, bj, tol, work, pts):
-    """The seed's test (:func:`edem.pencil.seed_contact`); body angles given by their cos and sin.
+def _first(g1, l1, g2, l2):
+    """Whether (gap, root) pair 1 comes before pair 2 in ``sorted(zip(gaps, roots), reverse=True)``."""
+    return g1 > g2 or (g1 == g2 and l1 > l2)
 
-    Writes the common points (global) into ``pts[:count, :2]`` and returns ``(count, contained)``;
-    separated is ``count == 0`` and not contained. ``work`` is an (8, 3) scratch array.
-    """
+
+@inline
+def _seed_points(xi, yi, cos_i, sin_i, ai, bi, xj, yj, cos_j, sin_j, aj, bj, tol):
+    """(count, contained, points): the seed's test (:func:`edem.pencil.seed_contact`), body angles given by
+    their cos and sin; ``points`` are (x0, y0, …, x3, y3) global, the first ``count`` meaningful.
+    Separated is ``count == 0`` and not contained."""
+    pts = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     dx, dy = xj - xi, yj - yi
     dist = _hypot(dx, dy)
     if dist > max(ai, bi) + max(aj, bj):
-        return 0, False
+        return 0, False, pts
     scale = max(max(ai, bi), max(aj, bj))
     ca, sa = (dx / dist, dy / dist) if dist > 0.0 else (1.0, 0.0)
     d = dist / scale
@@ -296,52 +328,49 @@ def _seed_points(xi, yi, cos_i, sin_i, ai, bi, xj, yj, cos_j, sin_j, aj, bj, tol
     t2 = ai_ * (delta_j * d2 - cj_ * dj) + 2.0 * bi_ * bj_ * dj - ci_ * aj_ * dj - delta_j * di
     t3 = di * (2.0 * bi_ * bj_ - ci_ * aj_ - ai_ * cj_) + delta_i * (aj_ * d2 - dj)
     t4 = -di * delta_i
-    count, r0, r1, r2 = _cubic_roots(t1, t2, t3, t4, tol)
-    roots = (r0, r1, r2)
+    count, l0, l1, l2 = _cubic_roots(t1, t2, t3, t4, tol)
     size_i = max(abs(ai_), abs(bi_), abs(ci_), abs(di))
     size_j = max(abs(aj_), abs(bj_), abs(cj_), abs(dj - aj_ * d * d), abs(aj_) * d)
-    order = work[5:8]  # (gap, root), tried as sorted(zip(gaps, roots), reverse=True)
-    for k in range(count):
-        gap = math.inf
-        for m in range(count):
-            if m != k:
-                gap = min(gap, abs(roots[k] - roots[m]))
-        g0, l0 = gap, roots[k]
-        m = k - 1
-        while m >= 0 and (order[m, 0] < g0 or (order[m, 0] == g0 and order[m, 1] < l0)):
-            order[m + 1, 0], order[m + 1, 1] = order[m, 0], order[m, 1]
-            m -= 1
-        order[m + 1, 0], order[m + 1, 1] = g0, l0
+    # roots by decreasing gap to the others, ties by decreasing root (three compare-and-swaps)
+    g0 = g1 = g2 = math.inf
+    if count >= 2:
+        g0, g1 = abs(l0 - l1), abs(l1 - l0)
+    if count == 3:
+        g0, g1, g2 = min(g0, abs(l0 - l2)), min(g1, abs(l1 - l2)), min(abs(l2 - l0), abs(l2 - l1))
+        if _first(g2, l2, g1, l1):
+            g1, l1, g2, l2 = g2, l2, g1, l1
+    if count >= 2 and _first(g1, l1, g0, l0):
+        g0, l0, g1, l1 = g1, l1, g0, l0
+    if count == 3 and _first(g2, l2, g1, l1):
+        g1, l1, g2, l2 = g2, l2, g1, l1
     npts = 0
     for k in range(count):
-        lam = order[k, 1]
+        lam = l0 if k == 0 else l1 if k == 1 else l2
         ma, mh, mb = lam * aj_ + ai_, lam * bj_ + bi_, lam * cj_ + ci_
         mg, mf = -lam * aj_ * d, -lam * bj_ * d
         mc = lam * aj_ * d * d - lam * dj - di
-        if max(abs(ma), abs(mh), abs(mb), abs(mg), abs(mf), abs(mc)) <= tol[T_RANK] * (size_i + abs(lam) * size_j):
+        big = max(abs(ma), abs(mh), abs(mb), abs(mg), abs(mf), abs(mc))
+        if big <= tol[T_RANK] * (size_i + abs(lam) * size_j):
             continue
+        lines = _lines(ma, mh, mb, mg, mf, mc, tol[T_RANK])
         found = 0
-        for line in range(_lines(ma, mh, mb, mg, mf, mc, tol[T_RANK], work)):
-            found = _points_on_line(work[line, 0], work[line, 1], work[line, 2], ci, radius_i, cj, d,
-                                    tol[T_DISTANCE], pts, found)
+        for line in range(lines[0]):
+            p, q, r = (lines[1], lines[2], lines[3]) if line == 0 else (lines[4], lines[5], lines[6])
+            on, x1, y1, x2, y2 = _points_on_line(p, q, r, ci, radius_i, cj, d, tol[T_DISTANCE])
+            if on >= 1:
+                npts, pts = _merge(npts, pts, x1, y1, tol[T_MERGE])
+            if on == 2:
+                npts, pts = _merge(npts, pts, x2, y2, tol[T_MERGE])
+            found += on
         if found:
-            for m in range(found):  # points closer than MERGE_TOL become their mean
-                x, y = pts[m, 0], pts[m, 1]
-                for q in range(npts):
-                    if _hypot(x - pts[q, 0], y - pts[q, 1]) <= tol[T_MERGE]:
-                        pts[q, 0], pts[q, 1] = 0.5 * (x + pts[q, 0]), 0.5 * (y + pts[q, 1])
-                        break
-                else:
-                    pts[npts, 0], pts[npts, 1] = x, y
-                    npts += 1
             break
     contained = False
     if npts <= 1:
         contained = (ai_ * d * d < di) or (aj_ * d * d < dj)
     for m in range(npts):
-        x, y = pts[m, 0], pts[m, 1]
-        pts[m, 0], pts[m, 1] = xi + scale * (x * ca - y * sa), yi + scale * (x * sa + y * ca)
-    return npts, contained
+        x, y = pts[2 * m], pts[2 * m + 1]
+        pts = _put(pts, m, xi + scale * (x * ca - y * sa), yi + scale * (x * sa + y * ca))
+    return npts, contained, pts
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -402,7 +431,7 @@ def _separated(dx, dy, dist, ci, si, ai, bi, cj, sj, aj, bj, gap):
 
 
 @inline
-def _pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts):
+def _pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol):
     """(found, nx, ny, px, py, depth) of two ellipses as :func:`edem.geometry.pair_geometry`
     (``found`` False where it returns None); angles given by their cos and sin."""
     if ai == bi and aj == bj:
@@ -411,7 +440,7 @@ def _pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts
     scale = max(max(ai, bi), max(aj, bj))
     if _separated(dx, dy, _hypot(dx, dy), ci, si, ai, bi, cj, sj, aj, bj, SEPARATION_TOL * scale):
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
-    npts, contained = _seed_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts)
+    npts, contained, pts = _seed_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol)
     if npts == 0 and not contained:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     if contained or npts >= 3:
@@ -420,17 +449,17 @@ def _pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts
         depth = max(depth, 0.0)
         return True, nx, ny, xi + nx * (s_i - 0.5 * depth), yi + ny * (s_i - 0.5 * depth), depth
     if npts == 1:  # touching: the outward normal of ellipse i there
-        rx, ry = pts[0, 0] - xi, pts[0, 1] - yi
+        rx, ry = pts[0] - xi, pts[1] - yi
         u, v = (rx * ci + ry * si) / (ai * ai), (-rx * si + ry * ci) / (bi * bi)
         gx, gy = u * ci - v * si, u * si + v * ci
         g = _hypot(gx, gy)
-        return True, gx / g, gy / g, pts[0, 0], pts[0, 1], 0.0
-    tx, ty = pts[1, 0] - pts[0, 0], pts[1, 1] - pts[0, 1]
+        return True, gx / g, gy / g, pts[0], pts[1], 0.0
+    tx, ty = pts[2] - pts[0], pts[3] - pts[1]
     length = _hypot(tx, ty)
     nx, ny = -ty / length, tx / length
     along = dx * nx + dy * ny
     if abs(along) <= tol[T_ALIGN] * scale:
-        offset = (pts[0, 0] - xi) * nx + (pts[0, 1] - yi) * ny
+        offset = (pts[0] - xi) * nx + (pts[1] - yi) * ny
         cap = _support(ai, bi, ci, si, nx, ny) - offset
         cap_opposite = _support(ai, bi, ci, si, -nx, -ny) + offset
         if cap > cap_opposite:
@@ -438,54 +467,50 @@ def _pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, work, pts
     elif along < 0.0:
         nx, ny = -nx, -ny
     depth, _ = _overlap(nx, ny, xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj)
-    return True, nx, ny, 0.5 * (pts[0, 0] + pts[1, 0]), 0.5 * (pts[0, 1] + pts[1, 1]), max(depth, 0.0)
+    return True, nx, ny, 0.5 * (pts[0] + pts[2]), 0.5 * (pts[1] + pts[3]), max(depth, 0.0)
 
 
 @inline
-def _wall_contacts(code, a, b, x, y, c, s, wx, wy, nx, ny, out):
-    """Contacts of a body with a wall as :func:`edem.geometry.wall_geometry` (``(nx, ny)`` unit, angle
-    given by its cos and sin): rows (feature, px, py, depth) into ``out``; return how many."""
-    count = 0
-    for f in range(4 if code == RECTANGLE else 1):
-        if code == RECTANGLE:
-            sx, sy = (1.0, -1.0, -1.0, 1.0)[f], (1.0, 1.0, -1.0, -1.0)[f]
-            px, py = x + (sx * a * c + sy * b * -s), y + (sx * a * s + sy * b * c)
-        else:
-            ux, uy = -nx * c + -ny * s, -nx * -s + -ny * c
-            h = math.sqrt((a * ux) ** 2 + (b * uy) ** 2)
-            ka, kb = a * a * ux / h, b * b * uy / h
-            px, py = x + (ka * c + kb * -s), y + (ka * s + kb * c)
-        depth = -((px - wx) * nx + (py - wy) * ny)
-        if depth > 0.0:
-            out[count, 0], out[count, 1], out[count, 2], out[count, 3] = f, px, py, depth
-            count += 1
-    return count
+def _wall_contact(code, a, b, x, y, c, s, wx, wy, nx, ny, feature):
+    """(depth, px, py) of one feature of a body on a wall as :func:`edem.geometry.wall_geometry`
+    (``(nx, ny)`` unit; the feature is the corner of a rectangle, else 0); a contact where depth > 0."""
+    if code == RECTANGLE:
+        sx, sy = (1.0, -1.0, -1.0, 1.0)[feature], (1.0, 1.0, -1.0, -1.0)[feature]
+        px, py = x + (sx * a * c + sy * b * -s), y + (sx * a * s + sy * b * c)
+    else:
+        ux, uy = -nx * c + -ny * s, -nx * -s + -ny * c
+        h = math.sqrt((a * ux) ** 2 + (b * uy) ** 2)
+        ka, kb = a * a * ux / h, b * b * uy / h
+        px, py = x + (ka * c + kb * -s), y + (ka * s + kb * c)
+    return -((px - wx) * nx + (py - wy) * ny), px, py
 
 
 # the same functions callable from Python (for tests)
 cubic_roots = kernel(_cubic_roots.py_func)
 seed_points = kernel(_seed_points.py_func)
 pair_contact = kernel(_pair_contact.py_func)
-wall_contacts = kernel(_wall_contacts.py_func)
+wall_contact = kernel(_wall_contact.py_func)
 
 
 # ---------------------------------------------------------------------------------------------------------
 # Forces (edem.forces, edem.simulate.ContactForces._apply) and the time loop
 
 @inline
-def _apply(i, j, nx, ny, px, py, depth, xi0, xi1, mu, pos, vel, omega, mass, inertia, par, force, torque):
-    """Add one contact's force (on j along +n, on i along −n; j < 0 a wall); return the new ξ."""
+def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, xi, yi, vxi, vyi, wi, inv_mi, inv_ii,
+                   xj, yj, vxj, vyj, wj, inv_mj, inv_ij):
+    """(fx, fy, ri × f, rj × f, ξx, ξy): the force on body j along +n (on i along −n) of one contact,
+    with the new ξ; ``wall`` when j is a wall (its state unused)."""
     k, kt, zeta, dt = par[P_K], par[P_KT], par[P_ZETA], par[P_DT]
-    rix, riy = px - pos[i, 0], py - pos[i, 1]
-    vix, viy = vel[i, 0] + omega[i] * -riy, vel[i, 1] + omega[i] * rix
-    inv_mass = 1.0 / mass[i]
-    arms = (rix * ny - riy * nx) ** 2 / inertia[i]
+    rix, riy = px - xi, py - yi
+    vix, viy = vxi + wi * -riy, vyi + wi * rix
+    inv_mass = inv_mi
+    arms = (rix * ny - riy * nx) ** 2 * inv_ii
     rjx = rjy = vjx = vjy = 0.0
-    if j >= 0:
-        rjx, rjy = px - pos[j, 0], py - pos[j, 1]
-        vjx, vjy = vel[j, 0] + omega[j] * -rjy, vel[j, 1] + omega[j] * rjx
-        inv_mass += 1.0 / mass[j]
-        arms += (rjx * ny - rjy * nx) ** 2 / inertia[j]
+    if not wall:
+        rjx, rjy = px - xj, py - yj
+        vjx, vjy = vxj + wj * -rjy, vyj + wj * rjx
+        inv_mass += inv_mj
+        arms += (rjx * ny - rjy * nx) ** 2 * inv_ij
     vrx, vry = vjx - vix, vjy - viy
     vn = vrx * nx + vry * ny
     m_eff = 1.0 / (inv_mass + (arms if par[P_CONTACT_MASS] != 0.0 else 0.0))
@@ -506,40 +531,16 @@ def _apply(i, j, nx, ny, px, py, depth, xi0, xi1, mu, pos, vel, omega, mass, ine
             ftx, fty = ftx * (cap / size), fty * (cap / size)
         xi0, xi1 = -ftx / kt, -fty / kt
     fx, fy = fn * nx + ftx, fn * ny + fty
-    force[i, 0] -= fx
-    force[i, 1] -= fy
-    torque[i] -= rix * fy - riy * fx
-    if j >= 0:
-        force[j, 0] += fx
-        force[j, 1] += fy
-        torque[j] += rjx * fy - rjy * fx
-    return xi0, xi1
-
-
-@inline
-def _store(key, nx, ny, px, py, depth, mu, i, j, pos, vel, omega, mass, inertia, par, force, torque,
-           ckey, cxi, cdepth, old_side, n_old, new_side, nc, old):
-    """Apply a contact with the ξ its key had in the previous list, store it at ``nc``; return the new
-    read position in the previous list."""
-    while old < n_old and ckey[old_side, old] < key:
-        old += 1
-    xi0 = xi1 = 0.0
-    if old < n_old and ckey[old_side, old] == key:
-        xi0, xi1 = cxi[old_side, old, 0], cxi[old_side, old, 1]
-    xi0, xi1 = _apply(i, j, nx, ny, px, py, depth, xi0, xi1, mu, pos, vel, omega, mass, inertia, par,
-                      force, torque)
-    ckey[new_side, nc] = key
-    cxi[new_side, nc, 0], cxi[new_side, nc, 1] = xi0, xi1
-    cdepth[new_side, nc] = depth
-    return old
+    return fx, fy, rix * fy - riy * fx, rjx * fy - rjy * fx, xi0, xi1
 
 
 @kernel
 def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point, wall_normal,
                    wall_mu, par, tol, force, torque, pair_start, pair_j, wall_start, wall_idx, ckey, cxi,
-                   cdepth, trig, work, pts, meta):
+                   cdepth, body, meta):
     """Forces and torques at the current positions with the current velocities (gravity included); the
-    new contact list goes to the other side of ``ckey``/``cxi``/``cdepth``, which ``meta`` then names."""
+    new contact list goes to the other side of ``ckey``/``cxi``/``cdepth``, which ``meta`` then names.
+    ``body`` (n, 4) receives each body's cos θ, sin θ, 1/m, 1/I."""
     n, n_walls = pos.shape[0], wall_point.shape[0]
     stride = 4 * n_walls + n
     old_side, n_old = meta[M_SIDE], meta[M_CONTACTS]
@@ -547,33 +548,52 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
     for i in range(n):
         force[i, 0], force[i, 1] = mass[i] * par[P_GX], mass[i] * par[P_GY]
         torque[i] = 0.0
-        trig[i, 0], trig[i, 1] = math.cos(angle[i]), math.sin(angle[i])
+        body[i, 0], body[i, 1] = math.cos(angle[i]), math.sin(angle[i])
+        body[i, 2], body[i, 3] = 1.0 / mass[i], 1.0 / inertia[i]
     nc = old = 0
-    hits = pts[4:8]  # rows (feature, px, py, depth)
     for i in range(n):
-        xi, yi, ci, si = pos[i, 0], pos[i, 1], trig[i, 0], trig[i, 1]
-        for wk in range(wall_start[i], wall_start[i + 1]):
-            w = wall_idx[wk]
-            for h in range(_wall_contacts(code[i], a[i], b[i], xi, yi, ci, si, wall_point[w, 0],
-                                         wall_point[w, 1], wall_normal[w, 0], wall_normal[w, 1], hits)):
-                key = i * stride + 4 * w + int(hits[h, 0])
-                old = _store(key, -wall_normal[w, 0], -wall_normal[w, 1], hits[h, 1], hits[h, 2], hits[h, 3],
-                             wall_mu[w], i, -1, pos, vel, omega, mass, inertia, par, force, torque, ckey, cxi,
-                             cdepth, old_side, n_old, new_side, nc, old)
-                nc += 1
-        for pk in range(pair_start[i], pair_start[i + 1]):
-            j = pair_j[pk]
-            dx, dy = pos[j, 0] - xi, pos[j, 1] - yi
-            reach = radius[i] + radius[j]
-            if dx * dx + dy * dy > reach * reach:
-                continue
-            found, nx, ny, px, py, depth = _pair_contact(xi, yi, ci, si, a[i], b[i], pos[j, 0], pos[j, 1],
-                                                        trig[j, 0], trig[j, 1], a[j], b[j], tol, work, pts)
-            if not found or depth <= 0.0:
-                continue
-            old = _store(i * stride + 4 * n_walls + j, nx, ny, px, py, depth, par[P_MU], i, j, pos, vel,
-                         omega, mass, inertia, par, force, torque, ckey, cxi, cdepth, old_side, n_old,
-                         new_side, nc, old)
+        xi, yi, ci, si = pos[i, 0], pos[i, 1], body[i, 0], body[i, 1]
+        features = 4 if code[i] == RECTANGLE else 1
+        n_wall = (wall_start[i + 1] - wall_start[i]) * features
+        for q in range(n_wall + pair_start[i + 1] - pair_start[i]):
+            if q < n_wall:  # this body's walls first, then its partners j > i: the reference path's order
+                w, feature = wall_idx[wall_start[i] + q // features], q % features
+                nx, ny = wall_normal[w, 0], wall_normal[w, 1]
+                depth, px, py = _wall_contact(code[i], a[i], b[i], xi, yi, ci, si, wall_point[w, 0],
+                                              wall_point[w, 1], nx, ny, feature)
+                if not depth > 0.0:  # as wall_geometry: a contact where depth > 0 (not NaN)
+                    continue
+                j, key, mu, nx, ny = i, i * stride + 4 * w + feature, wall_mu[w], -nx, -ny
+            else:
+                j = pair_j[pair_start[i] + q - n_wall]
+                dx, dy = pos[j, 0] - xi, pos[j, 1] - yi
+                reach = radius[i] + radius[j]
+                if dx * dx + dy * dy > reach * reach:
+                    continue
+                found, nx, ny, px, py, depth = _pair_contact(xi, yi, ci, si, a[i], b[i], pos[j, 0], pos[j, 1],
+                                                             body[j, 0], body[j, 1], a[j], b[j], tol)
+                if not found or depth <= 0.0:
+                    continue
+                key, mu = i * stride + 4 * n_walls + j, par[P_MU]
+            while old < n_old and ckey[old_side, old] < key:  # this contact's ξ in the previous list
+                old += 1
+            xi0 = xi1 = 0.0
+            if old < n_old and ckey[old_side, old] == key:
+                xi0, xi1 = cxi[old_side, old, 0], cxi[old_side, old, 1]
+            fx, fy, ti, tj, xi0, xi1 = _contact_force(
+                nx, ny, px, py, depth, xi0, xi1, mu, par, j == i, xi, yi, vel[i, 0], vel[i, 1], omega[i],
+                body[i, 2], body[i, 3], pos[j, 0], pos[j, 1], vel[j, 0], vel[j, 1], omega[j], body[j, 2],
+                body[j, 3])
+            force[i, 0] -= fx
+            force[i, 1] -= fy
+            torque[i] -= ti
+            if j != i:
+                force[j, 0] += fx
+                force[j, 1] += fy
+                torque[j] += tj
+            ckey[new_side, nc] = key
+            cxi[new_side, nc, 0], cxi[new_side, nc, 1] = xi0, xi1
+            cdepth[new_side, nc] = depth
             nc += 1
     meta[M_SIDE], meta[M_PREVIOUS], meta[M_CONTACTS] = new_side, n_old, nc
 
@@ -586,39 +606,31 @@ def _episode(key, n, n_walls):
     return i * (n_walls + n) + (p // 4 if p < 4 * n_walls else p - 3 * n_walls)
 
 
-@inline
-def _next_episode(ckey, side, count, pos, n, n_walls):
-    """(episode at ``pos``, position of the next different episode); episode −1 past the end."""
-    if pos >= count:
-        return -1, pos
-    e = _episode(ckey[side, pos], n, n_walls)
-    pos += 1
-    while pos < count and _episode(ckey[side, pos], n, n_walls) == e:
-        pos += 1
-    return e, pos
-
-
 @kernel
 def episode_changes(ckey, n, n_walls, events, meta) -> bool:
     """Episodes started and ended between the previous list (empty until one was reported) and the
     current one, into ``events[0, :started]`` and ``events[1, :ended]``; True if any."""
     new, n_new = meta[M_SIDE], meta[M_CONTACTS]
     old, n_old = 1 - new, (meta[M_PREVIOUS] if meta[M_REPORTED] else 0)
-    started = ended = 0
-    e_new, p_new = _next_episode(ckey, new, n_new, 0, n, n_walls)
-    e_old, p_old = _next_episode(ckey, old, n_old, 0, n, n_walls)
-    while e_new >= 0 or e_old >= 0:
+    count = [0, 0]
+    for row, side, length in ((0, new, n_new), (1, old, n_old)):  # each list's distinct episodes
+        for m in range(length):
+            e = _episode(ckey[side, m], n, n_walls)
+            if count[row] == 0 or events[row, count[row] - 1] != e:
+                events[row, count[row]] = e
+                count[row] += 1
+    started = ended = p_new = p_old = 0  # merge, writing behind the read positions
+    while p_new < count[0] or p_old < count[1]:
+        e_new = events[0, p_new] if p_new < count[0] else -1
+        e_old = events[1, p_old] if p_old < count[1] else -1
         if e_old < 0 or (0 <= e_new < e_old):
             events[0, started] = e_new
-            started += 1
-            e_new, p_new = _next_episode(ckey, new, n_new, p_new, n, n_walls)
+            started, p_new = started + 1, p_new + 1
         elif e_new < 0 or e_old < e_new:
             events[1, ended] = e_old
-            ended += 1
-            e_old, p_old = _next_episode(ckey, old, n_old, p_old, n, n_walls)
+            ended, p_old = ended + 1, p_old + 1
         else:
-            e_new, p_new = _next_episode(ckey, new, n_new, p_new, n, n_walls)
-            e_old, p_old = _next_episode(ckey, old, n_old, p_old, n, n_walls)
+            p_new, p_old = p_new + 1, p_old + 1
     meta[M_STARTED], meta[M_ENDED], meta[M_REPORTED] = started, ended, 1
     return started + ended > 0
 
@@ -652,7 +664,7 @@ def rebuild(pos, radius, wall_point, wall_normal, par, ref, pair_start, pair_j, 
 @kernel
 def advance(steps, record, pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point,
             wall_normal, wall_mu, par, tol, force, torque, ref, pair_start, pair_j, wall_start, wall_idx,
-            ckey, cxi, cdepth, events, vel_prev, scratch, trig, work, pts, meta) -> int:
+            ckey, cxi, cdepth, events, vel_prev, scratch, body, meta) -> int:
     """Run up to ``steps`` velocity-Verlet steps (``force``, ``torque`` hold the last step's); return how
     many were done. Stops early (status ``EVENT``) after a step whose episodes changed when ``record``
     (the velocities before that step then in ``vel_prev``), or before a step (status ``GROW``) when the
@@ -662,14 +674,17 @@ def advance(steps, record, pos, angle, vel, omega, code, a, b, mass, inertia, ra
     half = 0.5 * dt
     limit = 0.25 * par[P_SKIN] ** 2
     for step in range(steps):
-        far = False
+        far, finite = False, True
         for i in range(n):  # where the drift will take each body (same arithmetic as below)
             scratch[i, 0] = pos[i, 0] + dt * (vel[i, 0] + half * force[i, 0] / mass[i])
             scratch[i, 1] = pos[i, 1] + dt * (vel[i, 1] + half * force[i, 1] / mass[i])
             dx, dy = scratch[i, 0] - ref[i, 0], scratch[i, 1] - ref[i, 1]
             far = far or dx * dx + dy * dy > limit
-        if far and not rebuild(scratch, radius, wall_point, wall_normal, par, ref, pair_start, pair_j,
-                               wall_start, wall_idx, ckey.shape[1], meta):
+            finite = finite and math.isfinite(scratch[i, 0]) and math.isfinite(scratch[i, 1])
+        # a run that blew up keeps its lists (binning NaN would index outside the grid); the caller's
+        # checks stop it as the reference path's do
+        if far and finite and not rebuild(scratch, radius, wall_point, wall_normal, par, ref, pair_start,
+                                          pair_j, wall_start, wall_idx, ckey.shape[1], meta):
             meta[M_STATUS] = GROW
             return step
         for i in range(n):
@@ -683,7 +698,7 @@ def advance(steps, record, pos, angle, vel, omega, code, a, b, mass, inertia, ra
             angle[i] += dt * omega[i]
         contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point, wall_normal,
                        wall_mu, par, tol, force, torque, pair_start, pair_j, wall_start, wall_idx, ckey, cxi,
-                       cdepth, trig, work, pts, meta)
+                       cdepth, body, meta)
         for i in range(n):
             vel[i, 0] += half * force[i, 0] / mass[i]
             vel[i, 1] += half * force[i, 1] / mass[i]

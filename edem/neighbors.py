@@ -133,7 +133,8 @@ class VerletLists:
 
     def __init__(self, radius: np.ndarray, walls: tuple[np.ndarray, np.ndarray], skin: float | None = None):
         self.radius = np.ascontiguousarray(radius, dtype=float)
-        self.wall_point, self.wall_normal = (np.ascontiguousarray(w, dtype=float).reshape(-1, 2) for w in walls)
+        self.wall_point, self.wall_normal = (np.ascontiguousarray(w, dtype=float).reshape(-1, 2)
+                                             for w in walls)
         n = len(self.radius)
         self.skin = float(SKIN_FRACTION * np.median(self.radius)) if skin is None else float(skin)
         self.ref = np.full((n, 2), np.inf)

@@ -13,7 +13,9 @@ EDEM = str(Path(sys.executable).with_name("edem"))
 CASE = ROOT / "validation" / "cases" / "collide_headon.toml"
 
 
-@pytest.mark.parametrize("engine", ["edem", "analytic", "pymunk:32", "yade-circle", "yade-clump:5"])
+@pytest.mark.parametrize(
+    "engine", ["edem", "edem-reference", "analytic", "pymunk:32", "yade-circle", "yade-clump:5"]
+)
 def test_edem_run_every_engine(engine, tmp_path):
     out = tmp_path / "out"
     proc = subprocess.run(
