@@ -6,14 +6,14 @@ from types import SimpleNamespace
 
 from edem.case import load_case
 from validation import gold
-from validation.command import validated_case_paths
+from validation.catalog import seed_case_paths
 
 
 def test_core_matches_gold():
     """Every metric of every seed case, recomputed now, within the gold file's tolerance (the core is
     deterministic); a failure lists metric, gold, current value and relative difference."""
     header, values = gold.read()
-    cases = [load_case(p) for p in validated_case_paths()]
+    cases = [load_case(p) for p in seed_case_paths()]
     current = gold.recompute(cases, workers=os.cpu_count() or 1)
     rows = gold.differences(current, values, header["rtol"], header["atol"])
     compared = sum(len(v) for v in values.values())

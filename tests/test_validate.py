@@ -1,5 +1,6 @@
 """``edem validate`` end to end: the quick run for real, failures named on stderr, --tolerance-scale, missing,
-refused and failing engines, every class of bad input, the atomic report, and serial = parallel = Dask."""
+refused and failing engines, the mass models' rows and sanity checks, every class of bad input, the atomic
+report, and serial = parallel = Dask."""
 
 import math
 from dataclasses import replace
@@ -10,7 +11,7 @@ import pytest
 from edem.case import load_case
 from edem.cli import main as edem
 from edem.errors import EngineMissing, EngineRefusal, SimulationBlowUp
-from validation import families, metrics, report
+from validation import families, mass_models, metrics, report
 from validation.runner import Job, run_jobs
 
 CASES = Path(__file__).resolve().parents[1] / "validation" / "cases"
@@ -33,6 +34,7 @@ def test_quick_run_end_to_end(tmp_path, capsys):
         assert (folder / name).stat().st_size > 0, name
     plots = sorted(p.name for p in (folder / "plots").glob("*.png"))
     assert "drop_ar20_mu00_trajectory.png" in plots and "convergence_pymunk-N.png" in plots
+    assert "gas_ellipses_snapshot.png" in plots
     html = (folder / "index.html").read_text()
     assert "data:image/png;base64," in html and "src='plots/" not in html   # self-contained
     text = (folder / "index.md").read_text()
@@ -60,6 +62,42 @@ def test_wrong_core_value_fails_and_names_the_check(tmp_path, capsys, monkeypatc
     assert "body1_vx" not in err
 
 
+def test_mass_model_rows_in_the_report(tmp_path, capsys):
+    """The 300-ellipse gas in the core: its metrics as rows, their checks passed, its plots."""
+    assert validate(tmp_path, "--cases", "gas_ellipses", "--workers", "1") == 0
+    print(capsys.readouterr().out)
+    folder = tmp_path / "report"
+    rows = [r for r in (folder / "results.csv").read_text().splitlines() if r.startswith("gas_ellipses,")]
+    assert [r.split(",")[1] for r in rows] == ["linear momentum drift", "angular momentum drift",
+                                               "mechanical energy lost"]
+    assert all(",edem,," in r and ",pass," in r for r in rows)
+    text = (folder / "index.md").read_text()
+    assert "## Mass models" in text and "| angular momentum drift | 1 |" in text
+    assert "<= 1e-12 of Σ m\\|v\\| × the extent | pass | no walls and no gravity" in text
+    for name in ("gas_ellipses_snapshot.png", "gas_ellipses_energy.png"):
+        assert (folder / "plots" / name).stat().st_size > 0, name
+
+
+def test_failed_sanity_check_fails_and_names_the_metric(tmp_path, capsys, monkeypatch):
+    """A mass-model metric whose sanity check fails (injected in-process) fails the run, named on stderr."""
+    real = mass_models.mass_model_metrics
+
+    def failing(case, result):
+        values = real(case, result)
+        for m in values:
+            if m["metric"] == "angular momentum drift":
+                m["passed"] = False
+        return values
+
+    monkeypatch.setattr(mass_models, "mass_model_metrics", failing)
+    assert validate(tmp_path, "--cases", "gas_ellipses", "--workers", "1") == 1
+    err = capsys.readouterr().err
+    print(err)
+    assert "FAIL gas_ellipses angular momentum drift [edem]: value " in err
+    assert "sanity check <= 1e-12 of Σ m|v| × the extent: no walls and no gravity" in err
+    assert "linear momentum drift" not in err
+
+
 def test_tolerance_scale_tightens_to_failure(tmp_path, capsys):
     assert validate(tmp_path, *SMALL) == 0
     assert validate(tmp_path, *SMALL, "--tolerance-scale", "1e-3") == 1
@@ -70,7 +108,8 @@ def test_tolerance_scale_tightens_to_failure(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["--cases", "nothing*"], "--cases: 'nothing*' matches no validation case"),
-    (["--cases", "pour_*"], "--cases: 'pour_*' matches no validation case"),
+    (["--quick", "--cases", "pour_*"], "--cases: 'pour_*' matches no validation case in the --quick subset"),
+    (["--cases", "gas_*", "--engines", "pymunk"], "--cases: 'gas_*' matches only mass models"),
     (["--quick", "--cases", "launch_*"], "matches no validation case in the --quick subset"),
     (["--engines", "bullet"], "--engines: unknown engine 'bullet'"),
     (["--engines", "pymunk:many"], "--engines: the resolution in 'pymunk:many' must be a positive integer"),

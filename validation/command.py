@@ -1,5 +1,6 @@
-"""``edem validate``: every case in every engine, the convergence families, the tilt sweep and the seed's
-claims, checked against their references within ``validation/tolerances.toml``, and the report.
+"""``edem validate``: every seed case in every engine, the convergence families, the tilt sweep and the
+seed's claims, checked against their references within ``validation/tolerances.toml``; every mass model in
+the core, each of its metrics checked by its sanity check (:mod:`validation.mass_models`); and the report.
 
 Exit status: 0 when every check is within tolerance, 1 when any is not (each failure on stderr) or an engine
 is missing (unless ``--allow-missing``); bad input raises an EdemError whose message starts with the option
@@ -26,14 +27,15 @@ from edem.engines import engine_label, parse_engine, run_engine
 from edem.errors import EdemError
 from edem.timestep import default_dt
 
-from . import families, gold, metrics, report
+from . import families, gold, mass_models, metrics, report
+from .catalog import CASES_DIR, mass_case_paths, seed_case_paths
 from .compare import FAILING, Row, judge, load_tolerances
 from .runner import Job, run_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES_DIR = Path(__file__).with_name("cases")
-QUICK_CASES = ("drop_ar20_mu00", "drop_ar20_mu05", "collide_headon")
-"""The ``--quick`` subset: a frictionless and a frictional drop and a two-body collision."""
+QUICK_CASES = ("drop_ar20_mu00", "drop_ar20_mu05", "collide_headon", "gas_ellipses")
+"""The ``--quick`` subset: a frictionless and a frictional drop, a two-body collision, and the one mass model
+that takes about a second in the core (300 ellipses colliding without walls or gravity)."""
 REFERENCE_SOURCES = {
     "analytic": "analytic (rigid-body impact theory)",
     "edem": "edem (the core)",
@@ -45,7 +47,8 @@ REFERENCE_SOURCES = {
 class Plan:
     """What a run will do, checked before anything runs."""
 
-    cases: list
+    cases: list  # the seed cases
+    mass_cases: list  # the mass models, run in the core only
     engines: list[str]
     jobs: list[Job]
     tolerances: object
@@ -64,6 +67,7 @@ class Evaluation:
     outcomes: dict  # (case name, engine label) -> Outcome
     measured: dict  # (case name, engine label) -> {metric: value}
     rows: list[Row]
+    mass_rows: list[Row]  # a mass-model metric each: its sanity check as source, its reason as message
     family_results: list
     claims: list[dict]
     tilt_curves: dict | None
@@ -71,12 +75,12 @@ class Evaluation:
 
 
 def validated_case_paths() -> list[Path]:
-    """The case files ``edem validate`` measures: those of a kind with metrics (drop, launch, collide); the
-    mass cases (pour, collapse, gas) belong to ``edem bench``."""
-    return [p for p in sorted(CASES_DIR.glob("*.toml")) if p.stem.split("_", 1)[0] in metrics.GROUPS]
+    """The case files ``edem validate`` measures: the seed cases and the mass models."""
+    return sorted(seed_case_paths() + mass_case_paths())
 
 
-def _select_cases(pattern: str, quick: bool) -> list:
+def _select_cases(pattern: str, quick: bool) -> tuple[list, list]:
+    """(seed cases, mass models) whose names match ``pattern``, within the --quick subset if ``quick``."""
     paths = validated_case_paths()
     chosen = [p for p in paths
               if fnmatch.fnmatchcase(p.stem, pattern) and (not quick or p.stem in QUICK_CASES)]
@@ -84,7 +88,8 @@ def _select_cases(pattern: str, quick: bool) -> list:
         scope = " in the --quick subset" if quick else ""
         raise EdemError(f"--cases: {pattern!r} matches no validation case{scope} in {CASES_DIR} (known: "
                         f"{', '.join(p.stem for p in paths)})")
-    return [load_case(p) for p in chosen]
+    mass = set(mass_case_paths())
+    return [load_case(p) for p in chosen if p not in mass], [load_case(p) for p in chosen if p in mass]
 
 
 def _select_engines(text: str) -> list[str]:
@@ -114,8 +119,13 @@ def plan_run(args) -> Plan:
         raise EdemError(f"--workers: must be at least 1, got {workers}")
     if not (math.isfinite(args.tolerance_scale) and args.tolerance_scale > 0):
         raise EdemError(f"--tolerance-scale: must be a positive number, got {args.tolerance_scale}")
-    cases = _select_cases(args.cases, args.quick)
+    cases, mass_cases = _select_cases(args.cases, args.quick)
     engines = _select_engines(args.engines)
+    if "edem" not in engines:
+        if not cases:
+            raise EdemError(f"--cases: {args.cases!r} matches only mass models, which run in the core alone, "
+                            "and edem is not among --engines")
+        mass_cases = []
     if args.update_gold and (args.quick or "edem" not in engines or args.cases != "*"):
         raise EdemError("--update-gold: needs a full run of the core on every case (no --quick, --cases '*', "
                         "edem among --engines)")
@@ -123,7 +133,8 @@ def plan_run(args) -> Plan:
     _check_out(out)
     tolerances = load_tolerances(args.tolerances) if args.tolerances else load_tolerances()
     names = {parse_engine(e)[0]: e for e in engines}
-    jobs, rows = [], []
+    jobs = [Job(c, "edem", ()) for c in sorted(mass_cases, key=_body_steps, reverse=True)]
+    rows = []
     for case in cases:
         groups = metrics.groups_for(case)
         jobs += [Job(case, e, groups) for e in engines]
@@ -150,8 +161,18 @@ def plan_run(args) -> Plan:
             jobs.append(Job(base, "analytic", metrics.FIRST_IMPACT))
             family_jobs[fam.name]["reference"] = (base.name, "analytic")
     tolerances.check_coverage(rows)
-    return Plan(cases, engines, _unique(jobs), tolerances, rows, chosen, family_jobs, tilt_cases, workers,
-                out, args.quick)
+    return Plan(cases, mass_cases, engines, _unique(jobs), tolerances, rows, chosen, family_jobs, tilt_cases,
+                workers, out, args.quick)
+
+
+def _planned_dt(case) -> float:
+    """The time step the core will take: the case's own, else the default."""
+    return case.dt or default_dt(case)
+
+
+def _body_steps(case) -> float:
+    """Bodies × steps: a case's cost in the core, by which the mass models enter the pool (biggest first)."""
+    return len(case.bodies) * case.duration / _planned_dt(case)
 
 
 def _core_is_reference(metric: str) -> bool:
@@ -254,6 +275,22 @@ def _reference_rows(plan, outcomes, measured) -> list[Row]:
     return out
 
 
+def _mass_rows(plan, outcomes) -> list[Row]:
+    """Each mass model's metrics in the core, passed or failed by their sanity checks; one row with the run's
+    status instead when the run did not succeed."""
+    rows = []
+    for case in plan.mass_cases:
+        outcome = outcomes[(case.name, "edem")]
+        if outcome.status != "ok":
+            rows.append(Row(case.name, "run", "", "edem", None, None, "the core runs the case", None,
+                            outcome.status, outcome.message))
+            continue
+        rows += [Row(case.name, m["metric"], m["unit"], "edem", m["value"], None, m["check"], None,
+                     "pass" if m["passed"] else "fail", m["reason"])
+                 for m in mass_models.mass_model_metrics(case, outcome.result)]
+    return rows
+
+
 def _family_results(plan, outcomes, measured, refs) -> list:
     results = []
     for fam in plan.families:
@@ -317,9 +354,9 @@ def header(plan, outcomes) -> dict:
     commit = _git("rev-parse", "HEAD") or "none (no commit yet)"
     dirty = _git("status", "--porcelain")
     cases = []
-    for case in plan.cases:
+    for case in plan.cases + plan.mass_cases:
         core = outcomes.get((case.name, "edem"))
-        dt = core.result.dt if core is not None and core.status == "ok" else (case.dt or default_dt(case))
+        dt = core.result.dt if core is not None and core.status == "ok" else _planned_dt(case)
         cases.append({"case": case.name, "dt": dt, "stiffness": case.contact.stiffness,
                       "restitution": case.contact.restitution, "friction": case.contact.friction,
                       "duration": case.duration})
@@ -330,11 +367,12 @@ def header(plan, outcomes) -> dict:
 
 
 def evaluate(plan: Plan, results, scale: float) -> Evaluation:
-    """Metrics, rows, families and claims from the runs' outcomes."""
+    """Metrics, rows, mass-model rows, families and claims from the runs' outcomes."""
     outcomes = {o.job.key: o for o in results}
+    mass = {c.name for c in plan.mass_cases}
     measured = {key: metrics.extract(o.job.case, o.result, o.job.groups,
                                      closed_form_only=key[1] == "analytic")
-                for key, o in outcomes.items() if o.status == "ok"}
+                for key, o in outcomes.items() if o.status == "ok" and key[0] not in mass}
     cases = {o.job.case.name: o.job.case for o in results}
     refs = References(cases, measured, outcomes)
     rows = [_row(plan, refs, outcomes, measured, *triple, scale) for triple in plan.rows]
@@ -348,8 +386,9 @@ def evaluate(plan: Plan, results, scale: float) -> Evaluation:
                                           lambda case: run_engine("analytic", case))
         except EdemError:  # the analytic engine refused a tilt: the rows stand, the plot has no curves
             curves = None
-    return Evaluation(plan, outcomes, measured, rows, _family_results(plan, outcomes, measured, refs),
-                      _claims(plan, measured), curves, header(plan, outcomes))
+    return Evaluation(plan, outcomes, measured, rows, _mass_rows(plan, outcomes),
+                      _family_results(plan, outcomes, measured, refs), _claims(plan, measured), curves,
+                      header(plan, outcomes))
 
 
 def _fmt(v) -> str:
@@ -366,6 +405,10 @@ def failures(ev: Evaluation) -> list[str]:
             lines.append(f"{r.status.upper()} {r.case} {r.metric} [{r.engine}]: value {_fmt(r.value)} "
                          f"{r.unit}, reference {_fmt(r.reference)} ({r.source}), "
                          f"|error| {_fmt(r.abs_error)}, tolerance {tol}{note}")
+    for r in ev.mass_rows:
+        if r.status in FAILING:
+            lines.append(f"{r.status.upper()} {r.case} {r.metric} [{r.engine}]: value {_fmt(r.value)} "
+                         f"{r.unit}, sanity check {r.source}: {r.message}")
     for f in ev.family_results:
         if f.status in FAILING:
             lines.append(f"{f.status.upper()} convergence {f.family.name}: {f.message}")
@@ -377,7 +420,7 @@ def failures(ev: Evaluation) -> list[str]:
 
 def summary(ev: Evaluation) -> dict[str, int]:
     counts: dict[str, int] = {}
-    for status in [r.status for r in ev.rows] + [f.status for f in ev.family_results] + \
+    for status in [r.status for r in ev.rows + ev.mass_rows] + [f.status for f in ev.family_results] + \
             [c["status"] for c in ev.claims]:
         counts[status] = counts.get(status, 0) + 1
     return counts
@@ -389,7 +432,8 @@ def main(args) -> int:
     plan = plan_run(args)
     where = f"Dask at {args.dask_scheduler}" if args.dask_scheduler else f"{plan.workers} workers"
     print(f"edem validate: {len(plan.jobs)} runs ({len(plan.cases)} cases × {len(plan.engines)} engines, "
-          f"{len(plan.families)} families, {len(plan.tilt_cases)} tilts) on {where}", flush=True)
+          f"{len(plan.mass_cases)} mass models, {len(plan.families)} families, {len(plan.tilt_cases)} tilts) "
+          f"on {where}", flush=True)
     results = run_jobs(plan.jobs, plan.workers, args.dask_scheduler)
     ev = evaluate(plan, results, args.tolerance_scale)
     ev.header["wall_time_s"] = time.perf_counter() - start

@@ -1,6 +1,6 @@
 """The report's figures (matplotlib, Agg, PNG): trajectory overlays with residuals, energy histories,
-log-log convergence with the expected slope, and the tilt sweep. Each function writes one file and returns
-its path; none touches pyplot's global state."""
+mass-model snapshots, log-log convergence with the expected slope, and the tilt sweep. Each function writes
+one file and returns its path; none touches pyplot's global state."""
 
 from __future__ import annotations
 
@@ -8,12 +8,17 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PatchCollection
 from matplotlib.figure import Figure
+from matplotlib.patches import Ellipse
 
 from .metrics import METRICS
 
 DPI = 80
 QUANTITIES = {"x": "x (m)", "y": "y (m)", "angle": "angle (rad)", "omega": "ω (rad/s)"}
+ASPECT_RANGE = (1.0, 2.5)
+"""The snapshots' colour scale of aspect ratios, the same in every one: a circle to the mass models' most
+elongated ellipse."""
 
 
 def _save(fig: Figure, path: Path) -> Path:
@@ -62,6 +67,39 @@ def energy(case, result, path: Path) -> Path:
     ax.set_ylabel("energy (J/m)")
     ax.set_title(f"{case.name}: the core's energy")
     ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def snapshot(case, result, path: Path) -> Path:
+    """The final configuration: every body as its ellipse (a circle when a = b), coloured by its aspect
+    ratio, and the walls, on equal axes in metres."""
+    end = result.final
+    x, y = np.array([f["x"] for f in end]), np.array([f["y"] for f in end])
+    a, b = np.array([[body.shape.a, body.shape.b] for body in case.bodies]).T
+    r = np.maximum(a, b)
+    wx, wy = [w.point[0] for w in case.walls], [w.point[1] for w in case.walls]
+    x0, x1 = min([(x - r).min(), *wx]), max([(x + r).max(), *wx])
+    y0, y1 = min([(y - r).min(), *wy]), max([(y + r).max(), *wy])
+    pad = 0.04 * max(x1 - x0, y1 - y0)
+    ratio = (y1 - y0 + 2 * pad) / (x1 - x0 + 2 * pad)
+    fig = Figure(figsize=(10, min(8.0, max(2.5, 10 * ratio + 0.8))), layout="constrained")
+    ax = fig.subplots()
+    bodies = PatchCollection([Ellipse((f["x"], f["y"]), 2 * a[k], 2 * b[k], angle=np.degrees(f["angle"]))
+                              for k, f in enumerate(end)], cmap="viridis", clim=ASPECT_RANGE, edgecolor="k",
+                             linewidth=0.3)
+    bodies.set_array(r / np.minimum(a, b))
+    ax.add_collection(bodies)
+    for wall in case.walls:
+        (px, py), (nx, ny) = wall.point, wall.normal
+        ax.axline((px, py), (px - ny, py + nx), color="k", lw=1.5)
+    ax.set_xlim(x0 - pad, x1 + pad)
+    ax.set_ylim(y0 - pad, y1 + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    fig.colorbar(bodies, ax=ax, label="aspect ratio (major / minor axis)", shrink=0.8)
+    ax.set_title(f"{case.name}: the core's final configuration at t = {result.trajectory['t'][-1]:.3g} s, "
+                 f"{len(case.bodies)} bodies", fontsize=10)
     return _save(fig, path)
 
 

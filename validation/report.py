@@ -1,5 +1,6 @@
 """The report of ``edem validate``: ``index.md``, a self-contained ``index.html`` (plots embedded as
-base64 PNG), ``results.csv`` (every per-case check), ``claims.csv``, ``convergence.csv`` and ``plots/``.
+base64 PNG), ``results.csv`` (every per-case check; a mass-model row has its sanity check as the source and
+its reason as the message), ``claims.csv``, ``convergence.csv`` and ``plots/``.
 
 Everything is written into a temporary folder beside the target, which replaces it only once complete
 (:func:`edem.output.replace_dir`): an interrupted run leaves the previous report as it was. Folders of
@@ -24,6 +25,9 @@ PRESERVED = ("bench",)
 """Sub-folders of the report folder that belong to other commands (``edem bench``) and are kept."""
 STATUS_ORDER = ("pass", "explained", "fail", "error", "missing", "refused", "info", "not comparable",
                 "reference")
+SHAPE_EFFECT = ("packing fraction of the settled bed", "run-out distance",
+                "normalised run-out (L_f − L_i)/L_i", "slope angle of the deposit")
+"""The mass-model metrics compared between a ``*_ellipses`` case and its ``*_circles`` twin."""
 
 
 def _g(v, digits: int = 6) -> str:
@@ -168,9 +172,49 @@ def _cases(doc: Doc, ev, plot_dir: Path):
         if results:
             doc.img(plots.trajectories(case, results, plot_dir / f"{case.name}_trajectory.png"),
                     f"{case.name} trajectories")
-        if "edem" in results and results["edem"].energy is not None:
-            doc.img(plots.energy(case, results["edem"], plot_dir / f"{case.name}_energy.png"),
-                    f"{case.name} energy")
+        if "edem" in results:
+            _energy(doc, case, results["edem"], plot_dir)
+
+
+def _energy(doc: Doc, case, result, plot_dir: Path):
+    """The core's energy history of ``case``, when its run recorded one."""
+    if result.energy is not None:
+        doc.img(plots.energy(case, result, plot_dir / f"{case.name}_energy.png"), f"{case.name} energy")
+
+
+def _shape_effect(doc: Doc, rows):
+    """Ellipses against circles, side by side, for every mass model run with both."""
+    values = {(r.case, r.metric): r for r in rows}
+    table = []
+    for (case, metric), e in values.items():
+        c = values.get((case.removesuffix("_ellipses") + "_circles", metric))
+        if case.endswith("_ellipses") and metric in SHAPE_EFFECT and c is not None:
+            ratio = e.value / c.value if c.value else None
+            table.append([case.removesuffix("_ellipses"), metric, e.unit, _g(e.value, 4), _g(c.value, 4),
+                          _g(ratio, 3)])
+    if table:
+        doc.p("The shape effect: the same model with polydisperse ellipses and with circles.")
+        doc.table(["model", "metric", "unit", "ellipses", "circles", "ellipses / circles"], table)
+
+
+def _mass_models(doc: Doc, ev, plot_dir: Path):
+    if not ev.plan.mass_cases:
+        return
+    doc.h(2, "Mass models")
+    doc.p("Hundreds of bodies in the core only; each metric passes or fails its sanity check (a physical "
+          "expectation, not a reference value), and a failed check fails the run.")
+    _shape_effect(doc, ev.mass_rows)
+    for case in ev.plan.mass_cases:
+        doc.h(3, case.name)
+        doc.p(case.description)
+        doc.table(["metric", "unit", "value", "sanity check", "status", "reason"],
+                  [[r.metric, r.unit, _g(r.value), r.source, r.status, r.message]
+                   for r in ev.mass_rows if r.case == case.name])
+        outcome = ev.outcomes[(case.name, "edem")]
+        if outcome.status == "ok":
+            doc.img(plots.snapshot(case, outcome.result, plot_dir / f"{case.name}_snapshot.png"),
+                    f"{case.name} final configuration")
+            _energy(doc, case, outcome.result, plot_dir)
 
 
 def _metrics(doc: Doc):
@@ -248,7 +292,7 @@ def _write_csvs(ev, folder: Path):
          [[r.case, r.metric, r.unit, r.engine, _repr(r.reference), r.source, _repr(r.value),
            _repr(r.abs_error), _repr(r.rel_error),
            *((t.rtol, t.atol, t.bias, r.scale, r.status, t.status or "", t.reason) if (t := r.tolerance)
-             else ("", "", "", r.scale, r.status, "", "")), r.message] for r in ev.rows])
+             else ("", "", "", r.scale, r.status, "", "")), r.message] for r in ev.rows + ev.mass_rows])
     _csv(folder / "claims.csv", ["claim", "engine", "verdict", "status", "measured"],
          [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
     _csv(folder / "convergence.csv",
@@ -270,6 +314,7 @@ def build(ev, folder: Path, counts: dict, failed: list[str]) -> Doc:
     _claims(doc, ev)
     _metrics(doc)
     _cases(doc, ev, plot_dir)
+    _mass_models(doc, ev, plot_dir)
     _tilt(doc, ev, plot_dir)
     _convergence(doc, ev, plot_dir)
     _runs(doc, ev)

@@ -22,7 +22,8 @@ from edem.output import RunResult
 
 @dataclass(frozen=True)
 class Job:
-    """Run ``case`` in the engine ``spec``; ``groups`` are the metric groups to measure on it."""
+    """Run ``case`` in the engine ``spec``; ``groups`` are the metric groups to measure on it (none for a
+    mass model: :mod:`validation.mass_models` measures those)."""
 
     case: object
     spec: str
