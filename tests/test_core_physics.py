@@ -4,6 +4,7 @@ Each test prints every measurement before it asserts (Box2D's restitution tests 
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -157,3 +158,29 @@ def test_seed_cases_run(path):
     print(f"{case.name}: {result.steps} steps, {len(result.impacts)} episodes, final {result.final}")
     assert all(np.all(np.isfinite(tr[c])) for c in tr)
     assert result.impacts and result.impacts[0]["post"] is not None
+
+
+def test_wall_friction_overrides_the_case_default():
+    """A wall's own friction replaces the case's: μ = 0.5 on the wall with 0 in [contact] behaves exactly as
+    μ = 0.5 in [contact], and differently from a frictionless floor."""
+    path = next(p for p in CASES if p.stem == "drop_ar20_mu05")
+    case = load_case(path)
+    on_wall = replace(
+        case,
+        contact=replace(case.contact, friction=0.0),
+        walls=(replace(case.walls[0], friction=0.5),),
+        duration=0.12,
+    )
+    frictionless = replace(on_wall, walls=(replace(case.walls[0], friction=None),))
+    posts = {
+        label: first_impact(run(c))["post"]
+        for label, c in (
+            ("case μ", replace(case, duration=0.12)),
+            ("wall μ", on_wall),
+            ("no μ", frictionless),
+        )
+    }
+    for label, post in posts.items():
+        print(f"{label}: {post}")
+    assert posts["wall μ"] == posts["case μ"]
+    assert abs(posts["no μ"]["vx"]) < 1e-12 < abs(posts["wall μ"]["vx"])
