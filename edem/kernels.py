@@ -6,10 +6,14 @@ These are the reference path's algorithms (:mod:`edem.pencil`, :mod:`edem.geomet
 - the seed's local frame is entered with ``cos(θ − α) = cos θ cos α + sin θ sin α`` from each body's
   cos θ, sin θ (computed once per step) and ``cos α, sin α = (c_j − c_i)/d``, instead of ``atan2`` and two
   more cosines and sines per pair;
-- before the pencil, a pair of ellipses is rejected when one of five axes separates them by more than
-  ``SEPARATION_TOL`` times the largest semi-axis (the centre line and the four axes of the two ellipses;
-  an ellipse projects onto its own axes as ``[−a, a]`` and ``[−b, b]``): such a pair has no common point
-  and neither centre inside the other, so the seed's test would find it separated;
+- before the pencil, a pair of ellipses that was not in contact in the previous step is rejected when an
+  axis separates them by more than ``SEPARATION_TOL`` times the largest semi-axis (the axes of Newton's
+  method on the gap along an axis, from the centre line; :func:`_separated`): such a pair has no common
+  point and neither centre inside the other, so the seed's test would find it separated (a pair in
+  contact last step most likely still is, and goes to the seed's test directly);
+- Newton's polishing of a root of the cubic also stops once ``|p(x)|`` is within the rounding noise of its
+  evaluation, ``4·10⁻¹⁶ Σ |t_k x^k|`` (where a further step cannot reliably lower it: the same root to
+  round-off, without the step and the evaluation that would find so);
 - the pencil's tolerances are passed in (``tol``, from :func:`tolerances`), so that the cached machine
   code always uses the values of :mod:`edem.pencil` and :mod:`edem.geometry`;
 - lengths are ``√(x² + y²)`` rather than libm's ``hypot``, and distance tests compare squares.
@@ -40,6 +44,8 @@ from .shapes import RECTANGLE
 
 SEPARATION_TOL = 1e-9
 """A separating axis rejects a pair only when the gap exceeds this fraction of the largest semi-axis."""
+SEPARATION_STEPS = 6
+"""Axes the separation test tries at most."""
 
 kernel = njit(cache=True, error_model="numpy")
 """Decorator of the kernels: compiled once and cached; IEEE division (inf and NaN, no exceptions)."""
@@ -47,7 +53,7 @@ inline = njit(cache=True, error_model="numpy", inline="always")
 """Decorator of the small helpers, inlined into their callers (a call with many array arguments costs)."""
 
 # tolerances (tol[...]): the reference modules' values
-T_DISTANCE, T_MERGE, T_DOUBLE_ROOT, T_RANK, T_ALIGN, T_NEWTON = range(6)
+T_DISTANCE, T_MERGE, T_DOUBLE_ROOT, T_RANK, T_ALIGN, T_NEWTON, T_TRIPLE_ROOT = range(7)
 # parameters (par[...])
 P_K, P_KT, P_ZETA, P_MU, P_DT, P_GX, P_GY, P_CONTACT_MASS, P_SKIN = range(9)
 # counters and flags (meta[...])
@@ -61,7 +67,7 @@ DONE, EVENT, GROW = 0, 1, 2
 def tolerances() -> tuple[float, ...]:
     """The tolerances of the seed's test and the contact geometry, as the kernels take them."""
     return (pencil.DISTANCE_TOL, pencil.MERGE_TOL, pencil.DOUBLE_ROOT_TOL, pencil.RANK_TOL,
-            geometry._ALIGN_TOL, float(pencil._NEWTON_STEPS))
+            geometry._ALIGN_TOL, float(pencil._NEWTON_STEPS), pencil.TRIPLE_ROOT_TOL)
 
 
 @inline
@@ -80,10 +86,11 @@ def _poly(t1, t2, t3, t4, x):
 
 @inline
 def _polish(t1, t2, t3, t4, x, gap, steps):
+    """Newton steps from x as :func:`edem.pencil._polish`, and none once ``|p(x)|`` is rounding noise."""
     px = _poly(t1, t2, t3, t4, x)
     for _ in range(steps):
         dp = (3.0 * t1 * x + 2.0 * t2) * x + t3
-        if px == 0.0 or dp == 0.0:
+        if abs(px) <= 4e-16 * _poly(abs(t1), abs(t2), abs(t3), abs(t4), abs(x)) or dp == 0.0:
             break
         dx = px / dp
         if abs(dx) > 0.5 * gap:
@@ -98,7 +105,8 @@ def _polish(t1, t2, t3, t4, x, gap, steps):
 
 @inline
 def _quadratic(q2, q1, q0, ref, double_tol):
-    """(count, x1, x2) of ``q2 x² + q1 x + q0``, ascending; a near-real complex pair is a double root."""
+    """(count, x1, x2) of ``q2 x² + q1 x + q0``, ascending; a near-real complex pair is a double root; any
+    other complex pair ``u ± iv`` is (0, u, v)."""
     if q2 == 0.0:
         if q1 == 0.0:
             return 0, 0.0, 0.0
@@ -117,7 +125,7 @@ def _quadratic(q2, q1, q0, ref, double_tol):
     v = math.sqrt(-disc) * abs(inv)
     if v <= double_tol * max(abs(u), ref):
         return 2, u, u
-    return 0, 0.0, 0.0
+    return 0, u, v
 
 
 @inline
@@ -170,6 +178,10 @@ def _cubic_roots(t1, t2, t3, t4, tol):
                 q0 = t3 + r * q1
             count, x1, x2 = _quadratic(t1, q1, q0, abs(r), tol[T_DOUBLE_ROOT])
             if count == 0:
+                size = max(abs(x1), abs(r))
+                if x2 <= tol[T_TRIPLE_ROOT] * size and abs(x1 - r) <= tol[T_TRIPLE_ROOT] * size:
+                    mean = -t2 / (3.0 * t1)
+                    return 3, mean, mean, mean
                 return 1, r, 0.0, 0.0
             gap = abs(x2 - x1)
             x1 = _polish(t1, t2, t3, t4, x1, min(gap, abs(x1 - r)), steps)
@@ -343,8 +355,9 @@ def _seed_points(xi, yi, cos_i, sin_i, ai, bi, xj, yj, cos_j, sin_j, aj, bj, tol
         g0, l0, g1, l1 = g1, l1, g0, l0
     if count == 3 and _first(g2, l2, g1, l1):
         g1, l1, g2, l2 = g2, l2, g1, l1
+    identical = d == 0.0 and max(abs(ai_ - aj_), abs(bi_ - bj_), abs(ci_ - cj_), abs(di - dj)) <= 1e-14
     npts = 0
-    for k in range(count):
+    for k in range(0 if identical else count):
         lam = l0 if k == 0 else l1 if k == 1 else l2
         ma, mh, mb = lam * aj_ + ai_, lam * bj_ + bi_, lam * cj_ + ci_
         mg, mf = -lam * aj_ * d, -lam * bj_ * d
@@ -416,29 +429,51 @@ def _circles(xi, yi, ri, xj, yj, rj, align_tol):
 
 
 @inline
+def _extreme(a, b, c, s, ux, uy):
+    """(S(u), x, y, ρ): the support of an ellipse along u, its point there relative to the centre and the
+    radius of curvature there."""
+    px, py = ux * c + uy * s, ux * -s + uy * c
+    h = math.sqrt((a * px) ** 2 + (b * py) ** 2)
+    inv = 1.0 / h
+    ka, kb = a * a * px * inv, b * b * py * inv
+    return h, ka * c - kb * s, ka * s + kb * c, (a * b) ** 2 * (inv * inv * inv)
+
+
+@inline
 def _separated(dx, dy, dist, ci, si, ai, bi, cj, sj, aj, bj, gap):
-    """True when the centre line or an axis of either ellipse separates them by more than ``gap``."""
-    if dist > 0.0:
-        ux, uy = dx / dist, dy / dist
-        if _support(ai, bi, ci, si, ux, uy) + _support(aj, bj, cj, sj, ux, uy) + gap < dist:
+    """True when an axis separates the ellipses by more than ``gap``: Newton's method on the gap
+    ``g(u) = (c_j − c_i)·u − S_i(u) − S_j(−u)`` over the axis angle, from the centre line, for at most
+    ``SEPARATION_STEPS`` axes; False once its quadratic model predicts no positive gap."""
+    if dist == 0.0:
+        return False
+    ux, uy = dx / dist, dy / dist
+    for _ in range(SEPARATION_STEPS):
+        hi, xi, yi, rho_i = _extreme(ai, bi, ci, si, ux, uy)
+        hj, xj, yj, rho_j = _extreme(aj, bj, cj, sj, -ux, -uy)
+        g = dx * ux + dy * uy - hi - hj
+        if g > gap:
             return True
-    for c, s, a, b, c2, s2, a2, b2 in ((ci, si, ai, bi, cj, sj, aj, bj), (cj, sj, aj, bj, ci, si, ai, bi)):
-        if a + _support(a2, b2, c2, s2, c, s) + gap < abs(dx * c + dy * s):
-            return True
-        if b + _support(a2, b2, c2, s2, -s, c) + gap < abs(-dx * s + dy * c):
-            return True
+        slope = (dy + yj - yi) * ux - (dx + xj - xi) * uy  # g′: the extreme points' offset across u
+        bend = rho_i + rho_j + g  # −g″
+        if not bend > 0.0 or g + 0.5 * slope * slope / bend < 0.0:
+            return False
+        t = slope / bend
+        ux, uy = ux - t * uy, uy + t * ux
+        norm = _hypot(ux, uy)
+        ux, uy = ux / norm, uy / norm
     return False
 
 
 @inline
-def _pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol):
+def _pair_geometry(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, screen):
     """(found, nx, ny, px, py, depth) of two ellipses as :func:`edem.geometry.pair_geometry`
-    (``found`` False where it returns None); angles given by their cos and sin."""
+    (``found`` False where it returns None); angles given by their cos and sin. With ``screen`` the
+    separation test runs before the seed's (it saves time on pairs that are likely separated)."""
     if ai == bi and aj == bj:
         return _circles(xi, yi, ai, xj, yj, aj, tol[T_ALIGN])
     dx, dy = xj - xi, yj - yi
     scale = max(max(ai, bi), max(aj, bj))
-    if _separated(dx, dy, _hypot(dx, dy), ci, si, ai, bi, cj, sj, aj, bj, SEPARATION_TOL * scale):
+    if screen and _separated(dx, dy, _hypot(dx, dy), ci, si, ai, bi, cj, sj, aj, bj, SEPARATION_TOL * scale):
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     npts, contained, pts = _seed_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol)
     if npts == 0 and not contained:
@@ -468,6 +503,12 @@ def _pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol):
         nx, ny = -nx, -ny
     depth, _ = _overlap(nx, ny, xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj)
     return True, nx, ny, 0.5 * (pts[0] + pts[2]), 0.5 * (pts[1] + pts[3]), max(depth, 0.0)
+
+
+@inline
+def _pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol):
+    """:func:`_pair_geometry` with the separation test."""
+    return _pair_geometry(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, True)
 
 
 @inline
@@ -570,11 +611,15 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
                 reach = radius[i] + radius[j]
                 if dx * dx + dy * dy > reach * reach:
                     continue
-                found, nx, ny, px, py, depth = _pair_contact(xi, yi, ci, si, a[i], b[i], pos[j, 0], pos[j, 1],
-                                                             body[j, 0], body[j, 1], a[j], b[j], tol)
+                key, mu = i * stride + 4 * n_walls + j, par[P_MU]
+                while old < n_old and ckey[old_side, old] < key:
+                    old += 1
+                # a pair in contact last step most likely still is: no separation test
+                found, nx, ny, px, py, depth = _pair_geometry(
+                    xi, yi, ci, si, a[i], b[i], pos[j, 0], pos[j, 1], body[j, 0], body[j, 1], a[j], b[j], tol,
+                    not (old < n_old and ckey[old_side, old] == key))
                 if not found or depth <= 0.0:
                     continue
-                key, mu = i * stride + 4 * n_walls + j, par[P_MU]
             while old < n_old and ckey[old_side, old] < key:  # this contact's ξ in the previous list
                 old += 1
             xi0 = xi1 = 0.0

@@ -26,6 +26,8 @@ from .conftest import ROOT
 
 TOL = kernels.tolerances()
 
+from .test_pencil import CUBIC_CASES, from_roots  # noqa: E402
+
 
 def random_body(rng, circle_share=0.2, max_ratio=5.0):
     """Semi-axes of a body of random size (1–3 cm) and aspect ratio, a circle at odds circle_share."""
@@ -101,6 +103,30 @@ def test_cubic_roots_match_pencil():
             worst = max(worst, max(abs(x - y) / max(1.0, abs(y)) for x, y in zip(roots, ref, strict=False)))
     print(f"worst root deviation {worst:.2e}")
     assert worst < 1e-9
+
+
+@pytest.mark.parametrize("name,roots,count", CUBIC_CASES, ids=[c[0] for c in CUBIC_CASES])
+def test_cubic_roots_match_pencil_on_constructed_cubics(name, roots, count):
+    """Double, near-double, triple and near-real roots: the kernel returns as many roots as edem.pencil, equal
+    to within what such a root is determined to (√ε of the roots' size for a double root, ∛ε for a triple)."""
+    coefs = from_roots(roots)
+    ref = pencil.real_roots_cubic(*coefs)
+    got, *values = kernels.cubic_roots(*coefs, TOL)
+    print(name, "pencil:", ref, "kernel:", values[:got])
+    assert got == len(ref) == count
+    tol = 2e-5 if name == "triple" else 3e-8
+    assert np.allclose(values[:got], ref, rtol=0.0, atol=tol * max(abs(r) for r in ref))
+
+
+@pytest.mark.parametrize("a,b", [(0.01, 0.01), (0.02, 0.01)])
+def test_identical_concentric_bodies_are_contained(a, b):
+    """Identical bodies at the same centre: containment with no points in both (their pencil has the
+    ellipse itself as a member, whose "lines" would give spurious points)."""
+    ref = pencil.seed_contact((0.0, 0.0), 0.3, a, b, (0.0, 0.0), 0.3, a, b)
+    npts, contained, _ = kernels.seed_points(0.0, 0.0, math.cos(0.3), math.sin(0.3), a, b, 0.0, 0.0,
+                                             math.cos(0.3), math.sin(0.3), a, b, TOL)
+    print("pencil:", ref.status, ref.contained, len(ref.points), "kernel:", npts, contained)
+    assert (npts, contained) == (len(ref.points), ref.contained) == (0, True)
 
 
 def test_wall_contacts_match_geometry():
