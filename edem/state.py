@@ -38,6 +38,16 @@ class State:
             inertia=np.array([b.inertia for b in bodies], dtype=float),
         )
 
+    @classmethod
+    def from_final(cls, case, final: list[dict]) -> State:
+        """The case's bodies in the state of a run's ``final`` list (``RunResult.final``)."""
+        state = cls.from_case(case)
+        state.pos[:] = [[f["x"], f["y"]] for f in final]
+        state.angle[:] = [f["angle"] for f in final]
+        state.vel[:] = [[f["vx"], f["vy"]] for f in final]
+        state.omega[:] = [f["omega"] for f in final]
+        return state
+
     @property
     def n(self) -> int:
         return len(self.mass)

@@ -94,11 +94,7 @@ def test_tilted_frictionless_impact_matches_rigid_body(make_case, ratio, e):
 def test_two_ellipse_collision_conserves_momentum():
     case = load_case(next(p for p in CASES if p.stem == "collide_oblique"))
     result = run(case)
-    start, end = State.from_case(case), State.from_case(case)
-    end.pos[:] = [[f["x"], f["y"]] for f in result.final]
-    end.vel[:] = [[f["vx"], f["vy"]] for f in result.final]
-    end.angle[:] = [f["angle"] for f in result.final]
-    end.omega[:] = [f["omega"] for f in result.final]
+    start, end = State.from_case(case), State.from_final(case, result.final)
     p0, p1 = linear_momentum(start), linear_momentum(end)
     l0, l1 = angular_momentum(start), angular_momentum(end)
     scale = float(np.sum(start.mass * np.hypot(*start.vel.T)))

@@ -328,10 +328,7 @@ def test_momentum_conserved_without_walls_and_gravity(friction):
     case = dataclasses.replace(case, duration=0.02,
                                contact=dataclasses.replace(case.contact, friction=friction))
     result = run_fast(case)
-    start, end = State.from_case(case), State.from_case(case)
-    end.pos[:] = [[f["x"], f["y"]] for f in result.final]
-    end.vel[:] = [[f["vx"], f["vy"]] for f in result.final]
-    end.omega[:] = [f["omega"] for f in result.final]
+    start, end = State.from_case(case), State.from_final(case, result.final)
     scale = float(np.sum(start.mass * np.hypot(*start.vel.T)))
     size = float(np.abs(start.pos).max())
     drift = float(np.abs(linear_momentum(end) - linear_momentum(start)).max()) / scale

@@ -46,15 +46,6 @@ def _metric(metric, unit, value, check, passed, reason) -> dict:
             "reason": reason}
 
 
-def _final(case, result) -> State:
-    state = State.from_case(case)
-    state.pos[:] = [[f["x"], f["y"]] for f in result.final]
-    state.angle[:] = [f["angle"] for f in result.final]
-    state.vel[:] = [[f["vx"], f["vy"]] for f in result.final]
-    state.omega[:] = [f["omega"] for f in result.final]
-    return state
-
-
 def support(state: State, angle, ux, uy) -> np.ndarray:
     """h(u) of every body for the unit direction (ux, uy) (``angle`` may be (samples, n))."""
     c, s = np.cos(angle), np.sin(angle)
@@ -146,7 +137,7 @@ def _side_walls(case) -> tuple[float, float]:
 
 
 def _pour(case, result) -> list[dict]:
-    state = _final(case, result)
+    state = State.from_final(case, result.final)
     d = _diameter(state)
     left, right = _side_walls(case)
     _, heights = _surface(state, left, right, 2.0 * d)
@@ -186,7 +177,7 @@ def deposit_front(state: State, start: float, gap: float) -> tuple[float, int]:
 
 
 def _collapse(case, result) -> list[dict]:
-    start, state = State.from_case(case), _final(case, result)
+    start, state = State.from_case(case), State.from_final(case, result.final)
     d = _diameter(state)
     wall = _side_walls(case)[0]
     length = float(np.max(start.pos[:, 0] + support(start, start.angle, 1.0, 0.0))) - wall
@@ -221,7 +212,7 @@ def _collapse(case, result) -> list[dict]:
 
 
 def _gas(case, result) -> list[dict]:
-    start, end = State.from_case(case), _final(case, result)
+    start, end = State.from_case(case), State.from_final(case, result.final)
     scale = float(np.sum(start.mass * np.hypot(*start.vel.T)))
     size = float(np.abs(np.concatenate([start.pos, end.pos])).max())
     drift = float(np.abs(linear_momentum(end) - linear_momentum(start)).max()) / scale
