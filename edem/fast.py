@@ -50,7 +50,7 @@ class System:
         par[kernels.P_SKIN] = self.lists.skin
         self.par, self.tol = par, kernels.tolerances()
         self.force, self.torque = np.zeros((n, 2)), np.zeros(n)
-        self.vel_prev, self.scratch, self.body = np.zeros((n, 3)), np.zeros((n, 2)), np.zeros((n, 4))
+        self.vel_prev, self.scratch, self.body = np.zeros((n, 3)), np.zeros((n, 2)), np.zeros((n, 6))
         self.meta = np.zeros(kernels.META_SIZE, dtype=np.int64)
         self._allocate_contacts()
 
@@ -70,8 +70,8 @@ class System:
         s, li = self.state, self.lists
         return (s.pos, s.angle, s.vel, s.omega, s.code, s.a, s.b, s.mass, s.inertia, self.radius,
                 self.wall_point, self.wall_normal, self.wall_mu, self.par, self.tol, self.force, self.torque,
-                li.ref, li.pair_start, li.pair_j, li.wall_start, li.wall_idx, self.ckey, self.cxi,
-                self.cdepth)
+                li.ref, li.pair_start, li.pair_j, li.pair_kind, li.pair_memo, li.wall_start, li.wall_idx,
+                self.ckey, self.cxi, self.cdepth)
 
     def forces(self) -> None:
         """Forces and torques of the current state into ``force``, ``torque`` (the contact list and its
@@ -133,6 +133,12 @@ class System:
     @property
     def builds(self) -> int:
         return int(self.meta[kernels.M_BUILDS])
+
+    @property
+    def settled(self) -> tuple[int, int]:
+        """(followed, seeded): pairs of ellipses within reach settled so far by following last step's two
+        common points, and by the seed's test."""
+        return int(self.meta[kernels.M_FOLLOWED]), int(self.meta[kernels.M_SEEDED])
 
 
 def _next_stop(traj: TrajectoryRecorder, step: int, steps: int, dt: float) -> int:
@@ -200,6 +206,7 @@ def run_fast(case, dt: float | None = None) -> RunResult:
                     "damping_mass": case.contact.damping_mass,
                     "contact_time": contact_time(case), "stability_limit": stability_limit(case),
                     "integrator": "velocity Verlet (kick-drift-kick)", "skin": system.lists.skin,
-                    "neighbour_builds": system.builds},
+                    "neighbour_builds": system.builds, "pairs_followed": system.settled[0],
+                    "seed_tests": system.settled[1]},
         energy={name: energy[:, k] for k, name in enumerate(ENERGY_COLUMNS)},
     )

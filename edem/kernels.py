@@ -6,11 +6,21 @@ These are the reference path's algorithms (:mod:`edem.pencil`, :mod:`edem.geomet
 - the seed's local frame is entered with ``cos(θ − α) = cos θ cos α + sin θ sin α`` from each body's
   cos θ, sin θ (computed once per step) and ``cos α, sin α = (c_j − c_i)/d``, instead of ``atan2`` and two
   more cosines and sines per pair;
-- before the pencil, a pair of ellipses that was not in contact in the previous step is rejected when an
-  axis separates them by more than ``SEPARATION_TOL`` times the largest semi-axis (the axes of Newton's
-  method on the gap along an axis, from the centre line; :func:`_separated`): such a pair has no common
-  point and neither centre inside the other, so the seed's test would find it separated (a pair in
-  contact last step most likely still is, and goes to the seed's test directly);
+- each candidate pair remembers what settled it in the previous step (:func:`_pair_step`), and the
+  seed's test runs only where that does not settle it again:
+
+  - a pair that was separated is rejected when an axis separates it by more than ``SEPARATION_TOL`` times
+    the largest semi-axis: last step's axis first, then the axes of Newton's method on the gap along an
+    axis (:func:`_separated`; from the centre line for a pair not seen before). Such a pair has no common
+    point and neither centre inside the other, so the seed's test would find it separated;
+  - a pair that had two common points has them followed: Newton's method on ``f_i = f_j = 0`` in body
+    i's frame from the points extrapolated from the last two steps, converged to round-off (two steps
+    each in a settled bed), then certified the only two common points (:func:`_follow`: each ellipse's
+    pole of the chord strictly inside the other, on opposite sides of the chord; where four points
+    exist or the boundaries are nearly tangent the certificate fails). The seed's test would find the
+    same two points, to round-off (tests/test_follow.py); the chord geometry from two points
+    (:func:`_chord`) is the reference's, computed in body i's frame;
+  - the memory is forgotten at each neighbour-list build;
 - Newton's polishing of a root of the cubic also stops once ``|p(x)|`` is within the rounding noise of its
   evaluation, ``4·10⁻¹⁶ Σ |t_k x^k|`` (where a further step cannot reliably lower it: the same root to
   round-off, without the step and the evaluation that would find so);
@@ -46,6 +56,26 @@ SEPARATION_TOL = 1e-9
 """A separating axis rejects a pair only when the gap exceeds this fraction of the largest semi-axis."""
 SEPARATION_STEPS = 6
 """Axes the separation test tries at most."""
+REFINE_STEPS = 8
+"""Newton steps at most to follow a common point of two boundaries from the previous step."""
+REFINE_TOL = 1e-9
+"""A followed common point has converged when Newton's step is below this fraction of the largest
+semi-axis (the next step would be of its square's order: below round-off)."""
+NEXT_TOL = 1e-16
+"""… or when the next step it predicts (quadratic convergence) is below this fraction: round-off."""
+CROSSING_TOL = 1e-3
+"""Boundaries that cross at a smaller sine are left to the seed's test (Newton is ill-conditioned there)."""
+POLE_TOL = 1e-6
+"""A chord closer to an ellipse's centre than this fraction of its largest semi-axis has no usable pole."""
+INSIDE_TOL = 1e-12
+"""A pole is strictly inside the other ellipse when f = (u/a)² + (v/b)² − 1 there is below −this."""
+NOTHING, AXIS, POINTS = 0, 1, 2
+"""What a pair of ellipses leaves for the next step (pair_kind): nothing, a separating axis (memo[0:2]), or
+its two common points in body i's frame (memo[0:4], with those of the step before in memo[4:8])."""
+CIRCLES, FOLLOWED, SEEDED = 3, 4, 5
+"""How a pair was settled (besides AXIS: rejected on last step's or a new separating axis): two circles,
+two common points followed from the previous step, the seed's test (counted in meta[M_FOLLOWED],
+meta[M_SEEDED])."""
 
 kernel = njit(cache=True, error_model="numpy")
 """Decorator of the kernels: compiled once and cached; IEEE division (inf and NaN, no exceptions)."""
@@ -58,8 +88,8 @@ T_DISTANCE, T_MERGE, T_DOUBLE_ROOT, T_RANK, T_ALIGN, T_NEWTON, T_TRIPLE_ROOT = r
 P_K, P_KT, P_ZETA, P_MU, P_DT, P_GX, P_GY, P_CONTACT_MASS, P_SKIN = range(9)
 # counters and flags (meta[...])
 M_SIDE, M_CONTACTS, M_PREVIOUS, M_REPORTED, M_STARTED, M_ENDED, M_STATUS, M_BUILDS, M_NEED_PAIRS, \
-    M_NEED_WALLS = range(10)
-META_SIZE = 10
+    M_NEED_WALLS, M_FOLLOWED, M_SEEDED = range(12)
+META_SIZE = 12
 # status after advance()
 DONE, EVENT, GROW = 0, 1, 2
 
@@ -440,75 +470,229 @@ def _extreme(a, b, c, s, ux, uy):
 
 
 @inline
-def _separated(dx, dy, dist, ci, si, ai, bi, cj, sj, aj, bj, gap):
-    """True when an axis separates the ellipses by more than ``gap``: Newton's method on the gap
-    ``g(u) = (c_j − c_i)·u − S_i(u) − S_j(−u)`` over the axis angle, from the centre line, for at most
-    ``SEPARATION_STEPS`` axes; False once its quadratic model predicts no positive gap."""
-    if dist == 0.0:
-        return False
-    ux, uy = dx / dist, dy / dist
+def _separated(dx, dy, ux, uy, ci, si, ai, bi, cj, sj, aj, bj, gap):
+    """(separated, ux, uy): True when an axis separates the ellipses by more than ``gap``: Newton's method
+    on the gap ``g(u) = (c_j − c_i)·u − S_i(u) − S_j(−u)`` over the axis angle, from the unit axis
+    (ux, uy), for at most ``SEPARATION_STEPS`` axes; False once its quadratic model predicts no positive
+    gap. The axis returned is the last one tried (a separated pair's axis, to start from next step)."""
     for _ in range(SEPARATION_STEPS):
         hi, xi, yi, rho_i = _extreme(ai, bi, ci, si, ux, uy)
         hj, xj, yj, rho_j = _extreme(aj, bj, cj, sj, -ux, -uy)
         g = dx * ux + dy * uy - hi - hj
         if g > gap:
-            return True
+            return True, ux, uy
         slope = (dy + yj - yi) * ux - (dx + xj - xi) * uy  # g′: the extreme points' offset across u
         bend = rho_i + rho_j + g  # −g″
         if not bend > 0.0 or g + 0.5 * slope * slope / bend < 0.0:
-            return False
+            return False, ux, uy
         t = slope / bend
         ux, uy = ux - t * uy, uy + t * ux
         norm = _hypot(ux, uy)
         ux, uy = ux / norm, uy / norm
-    return False
+    return False, ux, uy
 
 
 @inline
-def _pair_geometry(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, screen):
-    """(found, nx, ny, px, py, depth) of two ellipses as :func:`edem.geometry.pair_geometry`
-    (``found`` False where it returns None); angles given by their cos and sin. With ``screen`` the
-    separation test runs before the seed's (it saves time on pairs that are likely separated)."""
-    if ai == bi and aj == bj:
-        return _circles(xi, yi, ai, xj, yj, aj, tol[T_ALIGN])
-    dx, dy = xj - xi, yj - yi
+def _conic(x, y, c, s, inv_a2, inv_b2, px, py):
+    """(f, gx, gy): ``f = (u/a)² + (v/b)² − 1`` of the ellipse at (x, y) with axes (c, s), (−s, c) at the
+    point (px, py), (u, v) its local coordinates, and half its gradient (global); ``inv_a2`` = 1/a²,
+    ``inv_b2`` = 1/b²."""
+    rx, ry = px - x, py - y
+    u, v = rx * c + ry * s, -rx * s + ry * c
+    gu, gv = u * inv_a2, v * inv_b2
+    return gu * u + gv * v - 1.0, gu * c - gv * s, gu * s + gv * c
+
+
+@inline
+def _pole(x, y, c, s, a, b, p1x, p1y, p2x, p2y):
+    """(found, tx, ty): the pole of the line through P1, P2 with respect to the ellipse, where its tangents
+    at P1 and P2 meet; not found when the line passes through the centre (parallel tangents)."""
+    u1, v1 = (p1x - x) * c + (p1y - y) * s, -(p1x - x) * s + (p1y - y) * c
+    u2, v2 = (p2x - x) * c + (p2y - y) * s, -(p2x - x) * s + (p2y - y) * c
+    mu, mv = v1 - v2, u2 - u1  # the line: mu·u + mv·v = m
+    m = mu * u1 + mv * v1
+    if not m * m > POLE_TOL ** 2 * (mu * mu + mv * mv) * max(a * a, b * b):
+        return False, 0.0, 0.0
+    inv = 1.0 / m
+    tu, tv = a * a * mu * inv, b * b * mv * inv
+    return True, x + tu * c - tv * s, y + tu * s + tv * c
+
+
+@inline
+def _frame(ci, si, x, y):
+    """(u, v): the vector (x, y) in the frame of axes (ci, si), (−si, ci)."""
+    return x * ci + y * si, -x * si + y * ci
+
+
+@inline
+def _newton(ai2, bi2, ox, oy, cr, sr, aj2, bj2, px, py):
+    """(sx, sy, sine²): Newton's step on ``f_i = f_j = 0`` at (px, py) in ellipse i's frame (ellipse j
+    centred at (ox, oy) there, with axes (cr, sr), (−sr, cr); ``ai2`` … the inverse squared semi-axes),
+    and the squared sine of the angle at which the two level curves cross there."""
+    gix, giy = px * ai2, py * bi2
+    fi = gix * px + giy * py - 1.0
+    fj, gjx, gjy = _conic(ox, oy, cr, sr, aj2, bj2, px, py)
+    det = gix * gjy - giy * gjx
+    half = 0.5 / det
+    return ((fj * giy - fi * gjy) * half, (fi * gjx - fj * gix) * half,
+            det * det / ((gix * gix + giy * giy) * (gjx * gjx + gjy * gjy)))
+
+
+@inline
+def _refine(ai2, bi2, ox, oy, cr, sr, aj2, bj2, guess, scale):
+    """(converged, points): Newton's method (:func:`_newton`) on two common points from ``guess`` (x1, y1,
+    x2, y2), both at once (their arithmetic interleaves). A point has converged once a step is below
+    ``REFINE_TOL``·scale, or once the step s_k predicts a next one ``|s_k|³/|s_{k−1}|²`` (quadratic
+    convergence) below ``NEXT_TOL``·scale. Fails after ``REFINE_STEPS`` steps, or where the boundaries
+    cross at a sine below ``CROSSING_TOL`` at the first step (near tangency, where Newton is
+    ill-conditioned and slow)."""
+    small, next_small = (REFINE_TOL * scale) ** 2, (NEXT_TOL * scale) ** 2
+    p1x, p1y, p2x, p2y = guess[0], guess[1], guess[2], guess[3]
+    last1 = last2 = 0.0  # no prediction from the first step
+    done1 = done2 = False
+    for k in range(REFINE_STEPS):
+        if not done1:
+            sx, sy, sine2 = _newton(ai2, bi2, ox, oy, cr, sr, aj2, bj2, p1x, p1y)
+            if k == 0 and not sine2 > CROSSING_TOL ** 2:
+                break
+            p1x, p1y = p1x + sx, p1y + sy
+            step = sx * sx + sy * sy
+            done1 = step <= small or step * step * step <= next_small * last1 * last1
+            last1 = step
+        if not done2:
+            sx, sy, sine2 = _newton(ai2, bi2, ox, oy, cr, sr, aj2, bj2, p2x, p2y)
+            if k == 0 and not sine2 > CROSSING_TOL ** 2:
+                break
+            p2x, p2y = p2x + sx, p2y + sy
+            step = sx * sx + sy * sy
+            done2 = step <= small or step * step * step <= next_small * last2 * last2
+            last2 = step
+        if done1 and done2:
+            break
+    return done1 and done2, (p1x, p1y, p2x, p2y)
+
+
+@inline
+def _follow(ai, bi, ai2, bi2, ox, oy, cr, sr, aj, bj, aj2, bj2, guess, scale, merge_tol):
+    """(found, points): the two common points of the boundaries, in ellipse i's frame (ellipse j centred
+    at (ox, oy) there, axes (cr, sr), (−sr, cr); ``ai2`` … the inverse squared semi-axes), followed by
+    :func:`_refine` from ``guess`` (x1, y1, x2, y2); found only when they are certainly the only two:
+    distinct, each ellipse's pole of their chord strictly inside the other ellipse, the two poles on
+    opposite sides of the chord. (Each ellipse's arc on its pole's side lies in the triangle of the chord
+    and the pole, so inside the other ellipse but at P1, P2; the other two arcs lie on opposite sides of
+    the chord; the chord's line meets each boundary at P1 and P2 alone: no other common point.) Not found,
+    the seed's test decides."""
+    converged, out = _refine(ai2, bi2, ox, oy, cr, sr, aj2, bj2, guess, scale)
+    p1x, p1y, p2x, p2y = out
+    if not converged or (p2x - p1x) ** 2 + (p2y - p1y) ** 2 <= (merge_tol * scale) ** 2:
+        return False, out
+    has_i, tix, tiy = _pole(0.0, 0.0, 1.0, 0.0, ai, bi, p1x, p1y, p2x, p2y)
+    has_j, tjx, tjy = _pole(ox, oy, cr, sr, aj, bj, p1x, p1y, p2x, p2y)
+    if not (has_i and has_j):
+        return False, out
+    inside_j, _, _ = _conic(ox, oy, cr, sr, aj2, bj2, tix, tiy)
+    inside_i = tjx * tjx * ai2 + tjy * tjy * bi2 - 1.0
+    mx, my = p1y - p2y, p2x - p1x
+    side_i, side_j = (tix - p1x) * mx + (tiy - p1y) * my, (tjx - p1x) * mx + (tjy - p1y) * my
+    return inside_j < -INSIDE_TOL and inside_i < -INSIDE_TOL and side_i * side_j < 0.0, out
+
+
+@inline
+def _from_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, npts, contained, pts):
+    """(found, nx, ny, px, py, depth) of two ellipses from the seed's result other than two common points
+    (separated, touching, three or four points, containment), as :func:`edem.geometry.pair_geometry`."""
     scale = max(max(ai, bi), max(aj, bj))
-    if screen and _separated(dx, dy, _hypot(dx, dy), ci, si, ai, bi, cj, sj, aj, bj, SEPARATION_TOL * scale):
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0
-    npts, contained, pts = _seed_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol)
     if npts == 0 and not contained:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
-    if contained or npts >= 3:
-        nx, ny = _centre_line(xi, yi, xj, yj, scale, tol[T_ALIGN])
-        depth, s_i = _overlap(nx, ny, xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj)
-        depth = max(depth, 0.0)
-        return True, nx, ny, xi + nx * (s_i - 0.5 * depth), yi + ny * (s_i - 0.5 * depth), depth
-    if npts == 1:  # touching: the outward normal of ellipse i there
+    if npts == 1 and not contained:  # touching: the outward normal of ellipse i there
         rx, ry = pts[0] - xi, pts[1] - yi
         u, v = (rx * ci + ry * si) / (ai * ai), (-rx * si + ry * ci) / (bi * bi)
         gx, gy = u * ci - v * si, u * si + v * ci
         g = _hypot(gx, gy)
         return True, gx / g, gy / g, pts[0], pts[1], 0.0
-    tx, ty = pts[2] - pts[0], pts[3] - pts[1]
+    nx, ny = _centre_line(xi, yi, xj, yj, scale, tol[T_ALIGN])
+    depth, s_i = _overlap(nx, ny, xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj)
+    depth = max(depth, 0.0)
+    return True, nx, ny, xi + nx * (s_i - 0.5 * depth), yi + ny * (s_i - 0.5 * depth), depth
+
+
+@inline
+def _chord(xi, yi, ci, si, ai, bi, ox, oy, cr, sr, aj, bj, local, align_tol, scale):
+    """(found, nx, ny, px, py, depth) of two ellipses from their two common points, as
+    :func:`edem.geometry.pair_geometry`: the chord's normal towards j, the chord's midpoint, the depth
+    along the normal. Computed in ellipse i's frame (``local``: the points there; ellipse j centred at
+    (ox, oy) there, with axes (cr, sr), (−sr, cr)); normal and point returned global."""
+    tx, ty = local[2] - local[0], local[3] - local[1]
     length = _hypot(tx, ty)
     nx, ny = -ty / length, tx / length
-    along = dx * nx + dy * ny
-    if abs(along) <= tol[T_ALIGN] * scale:
-        offset = (pts[0] - xi) * nx + (pts[1] - yi) * ny
-        cap = _support(ai, bi, ci, si, nx, ny) - offset
-        cap_opposite = _support(ai, bi, ci, si, -nx, -ny) + offset
-        if cap > cap_opposite:
-            nx, ny = -nx, -ny
+    along = ox * nx + oy * ny
+    if abs(along) <= align_tol * scale:  # centres on the chord's line: towards i's smaller cap
+        offset = local[0] * nx + local[1] * ny
+        support = math.sqrt((ai * nx) ** 2 + (bi * ny) ** 2)  # S(n) = S(−n)
+        if support - offset > support + offset:
+            nx, ny, along = -nx, -ny, -along
     elif along < 0.0:
-        nx, ny = -nx, -ny
-    depth, _ = _overlap(nx, ny, xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj)
-    return True, nx, ny, 0.5 * (pts[0] + pts[2]), 0.5 * (pts[1] + pts[3]), max(depth, 0.0)
+        nx, ny, along = -nx, -ny, -along
+    ux, uy = _frame(cr, sr, nx, ny)  # the normal in j's frame
+    depth = math.sqrt((ai * nx) ** 2 + (bi * ny) ** 2) + math.sqrt((aj * ux) ** 2 + (bj * uy) ** 2) - along
+    gx, gy = _frame(ci, -si, nx, ny)
+    mx, my = _frame(ci, -si, 0.5 * (local[0] + local[2]), 0.5 * (local[1] + local[3]))
+    return True, gx, gy, xi + mx, yi + my, max(depth, 0.0)
+
+
+@inline
+def _pair_step(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, persistent, kind, memo, inverse):
+    """(found, nx, ny, px, py, depth, kind, memo, how) of two bodies as :func:`edem.geometry.pair_geometry`
+    (``found`` False where it returns None), angles given by their cos and sin, started from what the pair
+    left last step (``kind``, ``memo``, see :data:`NOTHING`; ``inverse`` holds 1/a_i², 1/b_i², 1/a_j²,
+    1/b_j²): last step's separating axis is tried first (:func:`_separated`), last step's two common
+    points are followed (:func:`_follow`); the seed's test runs where these do not settle the pair, after
+    a separation test from the centre line unless the pair was ``persistent`` in contact. Returns what the
+    pair leaves for the next step, and how it was settled (``how``: CIRCLES, AXIS, FOLLOWED or SEEDED)."""
+    if ai == bi and aj == bj:
+        found, nx, ny, px, py, depth = _circles(xi, yi, ai, xj, yj, aj, tol[T_ALIGN])
+        return found, nx, ny, px, py, depth, NOTHING, memo, CIRCLES
+    dx, dy = xj - xi, yj - yi
+    dist = _hypot(dx, dy)
+    scale = max(max(ai, bi), max(aj, bj))
+    ox, oy = _frame(ci, si, dx, dy)  # j's centre and axes in i's frame
+    cr, sr = cj * ci + sj * si, sj * ci - cj * si
+    if kind == POINTS:  # from the points (in i's frame) extrapolated from the last two steps
+        guess = (2.0 * memo[0] - memo[4], 2.0 * memo[1] - memo[5], 2.0 * memo[2] - memo[6],
+                 2.0 * memo[3] - memo[7])
+        followed, local = _follow(ai, bi, inverse[0], inverse[1], ox, oy, cr, sr, aj, bj, inverse[2],
+                                  inverse[3], guess, scale, tol[T_MERGE])
+        if followed:
+            found, nx, ny, px, py, depth = _chord(xi, yi, ci, si, ai, bi, ox, oy, cr, sr, aj, bj, local,
+                                                  tol[T_ALIGN], scale)
+            return found, nx, ny, px, py, depth, POINTS, (local[0], local[1], local[2], local[3], memo[0],
+                                                          memo[1], memo[2], memo[3]), FOLLOWED
+    elif (kind == AXIS or not persistent) and dist > 0.0:
+        ux, uy = (memo[0], memo[1]) if kind == AXIS else (dx / dist, dy / dist)
+        separated, ux, uy = _separated(dx, dy, ux, uy, ci, si, ai, bi, cj, sj, aj, bj, SEPARATION_TOL * scale)
+        if separated:
+            return False, 0.0, 0.0, 0.0, 0.0, 0.0, AXIS, (ux, uy, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), AXIS
+    npts, contained, pts = _seed_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol)
+    if npts != 2 or contained:
+        found, nx, ny, px, py, depth = _from_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, npts,
+                                                    contained, pts)
+        return found, nx, ny, px, py, depth, NOTHING, memo, SEEDED
+    p1x, p1y = _frame(ci, si, pts[0] - xi, pts[1] - yi)
+    p2x, p2y = _frame(ci, si, pts[2] - xi, pts[3] - yi)
+    local = (p1x, p1y, p2x, p2y)
+    found, nx, ny, px, py, depth = _chord(xi, yi, ci, si, ai, bi, ox, oy, cr, sr, aj, bj, local, tol[T_ALIGN],
+                                          scale)
+    return found, nx, ny, px, py, depth, POINTS, (p1x, p1y, p2x, p2y, p1x, p1y, p2x, p2y), SEEDED
 
 
 @inline
 def _pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol):
-    """:func:`_pair_geometry` with the separation test."""
-    return _pair_geometry(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, True)
+    """(found, nx, ny, px, py, depth) of two ellipses as :func:`edem.geometry.pair_geometry` (``found``
+    False where it returns None), angles given by their cos and sin: :func:`_pair_step` with nothing left
+    by a previous step."""
+    return _pair_step(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, False, NOTHING,
+                      (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                      (1.0 / (ai * ai), 1.0 / (bi * bi), 1.0 / (aj * aj), 1.0 / (bj * bj)))[:6]
 
 
 @inline
@@ -530,6 +714,7 @@ def _wall_contact(code, a, b, x, y, c, s, wx, wy, nx, ny, feature):
 cubic_roots = kernel(_cubic_roots.py_func)
 seed_points = kernel(_seed_points.py_func)
 pair_contact = kernel(_pair_contact.py_func)
+follow = kernel(_follow.py_func)
 wall_contact = kernel(_wall_contact.py_func)
 
 
@@ -577,11 +762,12 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, xi, yi, vxi, 
 
 @kernel
 def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point, wall_normal,
-                   wall_mu, par, tol, force, torque, pair_start, pair_j, wall_start, wall_idx, ckey, cxi,
-                   cdepth, body, meta):
+                   wall_mu, par, tol, force, torque, pair_start, pair_j, pair_kind, pair_memo, wall_start,
+                   wall_idx, ckey, cxi, cdepth, body, meta):
     """Forces and torques at the current positions with the current velocities (gravity included); the
     new contact list goes to the other side of ``ckey``/``cxi``/``cdepth``, which ``meta`` then names.
-    ``body`` (n, 4) receives each body's cos θ, sin θ, 1/m, 1/I."""
+    ``body`` (n, 6) receives each body's cos θ, sin θ, 1/m, 1/I, 1/a², 1/b²; ``pair_kind``, ``pair_memo``
+    what each candidate pair leaves for the next step (:func:`_pair_step`)."""
     n, n_walls = pos.shape[0], wall_point.shape[0]
     stride = 4 * n_walls + n
     old_side, n_old = meta[M_SIDE], meta[M_CONTACTS]
@@ -591,6 +777,7 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
         torque[i] = 0.0
         body[i, 0], body[i, 1] = math.cos(angle[i]), math.sin(angle[i])
         body[i, 2], body[i, 3] = 1.0 / mass[i], 1.0 / inertia[i]
+        body[i, 4], body[i, 5] = 1.0 / (a[i] * a[i]), 1.0 / (b[i] * b[i])
     nc = old = 0
     for i in range(n):
         xi, yi, ci, si = pos[i, 0], pos[i, 1], body[i, 0], body[i, 1]
@@ -606,18 +793,27 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
                     continue
                 j, key, mu, nx, ny = i, i * stride + 4 * w + feature, wall_mu[w], -nx, -ny
             else:
-                j = pair_j[pair_start[i] + q - n_wall]
+                pair = pair_start[i] + q - n_wall
+                j = pair_j[pair]
                 dx, dy = pos[j, 0] - xi, pos[j, 1] - yi
                 reach = radius[i] + radius[j]
                 if dx * dx + dy * dy > reach * reach:
+                    pair_kind[pair] = NOTHING
                     continue
                 key, mu = i * stride + 4 * n_walls + j, par[P_MU]
                 while old < n_old and ckey[old_side, old] < key:
                     old += 1
-                # a pair in contact last step most likely still is: no separation test
-                found, nx, ny, px, py, depth = _pair_geometry(
+                memo = (pair_memo[pair, 0], pair_memo[pair, 1], pair_memo[pair, 2], pair_memo[pair, 3],
+                        pair_memo[pair, 4], pair_memo[pair, 5], pair_memo[pair, 6], pair_memo[pair, 7])
+                found, nx, ny, px, py, depth, kind, memo, how = _pair_step(
                     xi, yi, ci, si, a[i], b[i], pos[j, 0], pos[j, 1], body[j, 0], body[j, 1], a[j], b[j], tol,
-                    not (old < n_old and ckey[old_side, old] == key))
+                    old < n_old and ckey[old_side, old] == key, pair_kind[pair], memo,
+                    (body[i, 4], body[i, 5], body[j, 4], body[j, 5]))
+                pair_kind[pair] = kind
+                meta[M_FOLLOWED] += how == FOLLOWED
+                meta[M_SEEDED] += how == SEEDED
+                for m in range(8):
+                    pair_memo[pair, m] = memo[m]
                 if not found or depth <= 0.0:
                     continue
             while old < n_old and ckey[old_side, old] < key:  # this contact's ξ in the previous list
@@ -691,10 +887,10 @@ def elastic_energy(ckey, cxi, cdepth, par, meta) -> float:
 
 
 @kernel
-def rebuild(pos, radius, wall_point, wall_normal, par, ref, pair_start, pair_j, wall_start, wall_idx,
-            capacity, meta) -> bool:
-    """Rebuild the neighbour lists at ``pos``; False (and the sizes needed in ``meta``) if an array or the
-    contact ``capacity`` is too short."""
+def rebuild(pos, radius, wall_point, wall_normal, par, ref, pair_start, pair_j, pair_kind, wall_start,
+            wall_idx, capacity, meta) -> bool:
+    """Rebuild the neighbour lists at ``pos`` (what the pairs left is forgotten); False (and the sizes
+    needed in ``meta``) if an array or the contact ``capacity`` is too short."""
     skin = par[P_SKIN]
     n_pairs = build_pairs(pos, radius, skin, pair_start, pair_j)
     n_walls = build_walls(pos, radius, skin, wall_point, wall_normal, wall_start, wall_idx)
@@ -702,14 +898,15 @@ def rebuild(pos, radius, wall_point, wall_normal, par, ref, pair_start, pair_j, 
         meta[M_NEED_PAIRS], meta[M_NEED_WALLS] = abs(n_pairs), abs(n_walls)
         return False
     ref[:, :] = pos
+    pair_kind[:] = NOTHING
     meta[M_BUILDS] += 1
     return True
 
 
 @kernel
 def advance(steps, record, pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point,
-            wall_normal, wall_mu, par, tol, force, torque, ref, pair_start, pair_j, wall_start, wall_idx,
-            ckey, cxi, cdepth, events, vel_prev, scratch, body, meta) -> int:
+            wall_normal, wall_mu, par, tol, force, torque, ref, pair_start, pair_j, pair_kind, pair_memo,
+            wall_start, wall_idx, ckey, cxi, cdepth, events, vel_prev, scratch, body, meta) -> int:
     """Run up to ``steps`` velocity-Verlet steps (``force``, ``torque`` hold the last step's); return how
     many were done. Stops early (status ``EVENT``) after a step whose episodes changed when ``record``
     (the velocities before that step then in ``vel_prev``), or before a step (status ``GROW``) when the
@@ -729,7 +926,7 @@ def advance(steps, record, pos, angle, vel, omega, code, a, b, mass, inertia, ra
         # a run that blew up keeps its lists (binning NaN would index outside the grid); the caller's
         # checks stop it as the reference path's do
         if far and finite and not rebuild(scratch, radius, wall_point, wall_normal, par, ref, pair_start,
-                                          pair_j, wall_start, wall_idx, ckey.shape[1], meta):
+                                          pair_j, pair_kind, wall_start, wall_idx, ckey.shape[1], meta):
             meta[M_STATUS] = GROW
             return step
         for i in range(n):
@@ -742,8 +939,8 @@ def advance(steps, record, pos, angle, vel, omega, code, a, b, mass, inertia, ra
             pos[i, 1] += dt * vel[i, 1]
             angle[i] += dt * omega[i]
         contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point, wall_normal,
-                       wall_mu, par, tol, force, torque, pair_start, pair_j, wall_start, wall_idx, ckey, cxi,
-                       cdepth, body, meta)
+                       wall_mu, par, tol, force, torque, pair_start, pair_j, pair_kind, pair_memo, wall_start,
+                       wall_idx, ckey, cxi, cdepth, body, meta)
         for i in range(n):
             vel[i, 0] += half * force[i, 0] / mass[i]
             vel[i, 1] += half * force[i, 1] / mass[i]

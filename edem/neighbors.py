@@ -141,6 +141,7 @@ class VerletLists:
         self.pair_start = np.zeros(n + 1, dtype=np.int64)
         self.wall_start = np.zeros(n + 1, dtype=np.int64)
         self.pair_j = np.zeros(4 * n + 16, dtype=np.int64)
+        self._pair_memory(len(self.pair_j))
         self.wall_idx = np.zeros(n + 16, dtype=np.int64)
 
     def build(self, pos: np.ndarray) -> None:
@@ -151,11 +152,19 @@ class VerletLists:
                                   self.wall_start, self.wall_idx)) < 0:
             self.grow(0, -got)
         self.ref[:] = pos
+        self.pair_kind[:] = 0
+
+    def _pair_memory(self, size: int) -> None:
+        """What each candidate pair leaves for the next step (:func:`edem.kernels._pair_step`): a kind and
+        eight numbers, forgotten at each build."""
+        self.pair_kind = np.zeros(size, dtype=np.int64)
+        self.pair_memo = np.zeros((size, 8))
 
     def grow(self, pairs: int, walls: int) -> None:
         """Make room for at least ``pairs`` candidate pairs and ``walls`` candidate walls (and half again)."""
         if pairs > len(self.pair_j):
             self.pair_j = np.zeros(pairs + pairs // 2, dtype=np.int64)
+            self._pair_memory(len(self.pair_j))
         if walls > len(self.wall_idx):
             self.wall_idx = np.zeros(walls + walls // 2, dtype=np.int64)
 

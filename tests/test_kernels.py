@@ -233,9 +233,11 @@ def test_trajectories_match_reference():
     np.testing.assert_array_equal(fast.trajectory["t"], ref.trajectory["t"])
     worst = max(float(np.abs(fast.trajectory[c] - ref.trajectory[c]).max()) / scale[c] for c in scale)
     persistent = [e for e in ref.impacts if e["t_end"] is None or e["t_end"] - e["t_start"] > 100 * ref.dt]
-    print(f"{len(ref.impacts)} episodes ({len(persistent)} over 100 steps); "
-          f"worst trajectory deviation {worst:.2e}")
+    followed, seeded = fast.parameters["pairs_followed"], fast.parameters["seed_tests"]
+    print(f"{len(ref.impacts)} episodes ({len(persistent)} over 100 steps); kernels: {followed} pair-steps "
+          f"followed, {seeded} by the seed's test; worst trajectory deviation {worst:.2e}")
     assert worst < 1e-9
+    assert followed > 5 * seeded > 0  # both ways of settling a pair were taken
     assert [(e["body"], e["other"], e["t_start"], e["t_end"]) for e in fast.impacts] == \
         [(e["body"], e["other"], e["t_start"], e["t_end"]) for e in ref.impacts]
     for e_fast, e_ref in zip(fast.impacts, ref.impacts, strict=True):

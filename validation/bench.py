@@ -189,13 +189,17 @@ def _edem_worker(scene_path: Path) -> dict:
     system.forces()
     system.advance(spec["warmup"])
     setup = time.perf_counter() - start
+    followed, seeded = system.settled
     t0, c0 = time.perf_counter(), time.process_time()
     system.advance(spec["steps"])
     timed, cpu = time.perf_counter() - t0, time.process_time() - c0
     body, wall = system.contacts()
+    followed, seeded = (now - before for now, before in zip(system.settled, (followed, seeded), strict=True))
     return {"setup_s": setup, "wall_s": timed, "timed_s": cpu,
             "contacts_per_body": (2 * body + wall) / state.n,
-            "version": f"edem {__version__} (kernels)", "neighbour_builds": system.builds}
+            "version": f"edem {__version__} (kernels)", "neighbour_builds": system.builds,
+            "followed_per_body_step": followed / (state.n * spec["steps"]),
+            "seed_tests_per_body_step": seeded / (state.n * spec["steps"])}
 
 
 def _pymunk_worker(scene_path: Path, polygon: int) -> dict:
@@ -388,7 +392,15 @@ def table(report: dict) -> str:
         else:
             lines.append(f"| {r['engine']} | {r['n']} | **{r['status']}**: {r['message'][:120]} | | | | | |")
     alphas = ", ".join(f"{e} {_fmt(a)}" for e, a in report["summary"]["alpha"].items() if a is not None)
-    lines += ["", f"Cost exponent α (time per step ∝ N^α): {alphas}", "", "## Targets", ""]
+    lines += ["", f"Cost exponent α (time per step ∝ N^α): {alphas}", ""]
+    settled = [f"N = {r['n']}: {r['followed_per_body_step']:.3f} followed, "
+               f"{r['seed_tests_per_body_step']:.4f} by the seed's test" for r in report["results"]
+               if r["engine"] == "edem-ellipse" and r["status"] == "ok" and "followed_per_body_step" in r]
+    if settled:
+        lines += ["Core ellipses, pairs within reach settled per body-step by following the two common "
+                  "points of the step before (Newton's method, certified) or by the seed's test: "
+                  + "; ".join(settled), ""]
+    lines += ["## Targets", ""]
     for t in report["summary"]["targets"]:
         by = "" if t["met"] else f" by {_fmt(t['missed_by'])}" if "α" in t["target"] else \
             f" by a factor {_fmt(t['missed_by'])}"
