@@ -202,7 +202,12 @@ def _mass_models(doc: Doc, ev, plot_dir: Path):
         return
     doc.h(2, "Mass models")
     doc.p("Hundreds of bodies in the core only; each metric passes or fails its sanity check (a physical "
-          "expectation, not a reference value), and a failed check fails the run.")
+          "expectation, not a reference value), and a failed check fails the run. These flows are chaotic: "
+          "a change at round-off level moves their outcome. Measured: the kernels' contact routine changed "
+          "between two runs that agree on every force to 1e-14, and the collapse's normalised run-out went "
+          "from 3.49 to 3.39, its deposit slope from 13.7° to 15.5°, the pour's packing fraction from 0.8378 "
+          "to 0.8380. Read these numbers as one sample of a spread of a few per cent (a degree or two for "
+          "the slope); the checks' bands are wide against it.")
     _shape_effect(doc, ev.mass_rows)
     for case in ev.plan.mass_cases:
         doc.h(3, case.name)
