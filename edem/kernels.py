@@ -778,7 +778,7 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
         body[i, 0], body[i, 1] = math.cos(angle[i]), math.sin(angle[i])
         body[i, 2], body[i, 3] = 1.0 / mass[i], 1.0 / inertia[i]
         body[i, 4], body[i, 5] = 1.0 / (a[i] * a[i]), 1.0 / (b[i] * b[i])
-    nc = old = 0
+    nc = old = followed = seeded = 0
     for i in range(n):
         xi, yi, ci, si = pos[i, 0], pos[i, 1], body[i, 0], body[i, 1]
         features = 4 if code[i] == RECTANGLE else 1
@@ -810,8 +810,8 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
                     old < n_old and ckey[old_side, old] == key, pair_kind[pair], memo,
                     (body[i, 4], body[i, 5], body[j, 4], body[j, 5]))
                 pair_kind[pair] = kind
-                meta[M_FOLLOWED] += how == FOLLOWED
-                meta[M_SEEDED] += how == SEEDED
+                followed += how == FOLLOWED
+                seeded += how == SEEDED
                 for m in range(8):
                     pair_memo[pair, m] = memo[m]
                 if not found or depth <= 0.0:
@@ -837,6 +837,8 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
             cdepth[new_side, nc] = depth
             nc += 1
     meta[M_SIDE], meta[M_PREVIOUS], meta[M_CONTACTS] = new_side, n_old, nc
+    meta[M_FOLLOWED] += followed
+    meta[M_SEEDED] += seeded
 
 
 @inline
