@@ -539,34 +539,37 @@ def _newton(ai2, bi2, ox, oy, cr, sr, aj2, bj2, px, py):
 
 
 @inline
+def _point_step(ai2, bi2, ox, oy, cr, sr, aj2, bj2, px, py, done, last, first, small, next_small):
+    """(ok, px, py, done, last): a Newton step (:func:`_newton`) of a point not ``done`` yet, ``last`` the
+    square of its previous step (0 before the first); done once the step is below √``small``, or once the
+    next step it predicts, ``|s_k|³/|s_{k−1}|²`` (quadratic convergence), is below √``next_small``. Not ok
+    where the ``first`` step finds the boundaries crossing at a sine below ``CROSSING_TOL`` (near tangency,
+    where Newton is ill-conditioned and slow)."""
+    if done:
+        return True, px, py, True, last
+    sx, sy, sine2 = _newton(ai2, bi2, ox, oy, cr, sr, aj2, bj2, px, py)
+    if first and not sine2 > CROSSING_TOL ** 2:
+        return False, px, py, False, last
+    step = sx * sx + sy * sy
+    return True, px + sx, py + sy, step <= small or step * step * step <= next_small * last * last, step
+
+
+@inline
 def _refine(ai2, bi2, ox, oy, cr, sr, aj2, bj2, guess, scale):
-    """(converged, points): Newton's method (:func:`_newton`) on two common points from ``guess`` (x1, y1,
-    x2, y2), both at once (their arithmetic interleaves). A point has converged once a step is below
-    ``REFINE_TOL``·scale, or once the step s_k predicts a next one ``|s_k|³/|s_{k−1}|²`` (quadratic
-    convergence) below ``NEXT_TOL``·scale. Fails after ``REFINE_STEPS`` steps, or where the boundaries
-    cross at a sine below ``CROSSING_TOL`` at the first step (near tangency, where Newton is
-    ill-conditioned and slow)."""
+    """(converged, points): Newton's method on two common points from ``guess`` (x1, y1, x2, y2), both at
+    once (their arithmetic interleaves), each until it converges (:func:`_point_step`, to ``REFINE_TOL``
+    and ``NEXT_TOL`` of ``scale``); fails after ``REFINE_STEPS`` steps or a step that is not ok."""
     small, next_small = (REFINE_TOL * scale) ** 2, (NEXT_TOL * scale) ** 2
     p1x, p1y, p2x, p2y = guess[0], guess[1], guess[2], guess[3]
-    last1 = last2 = 0.0  # no prediction from the first step
+    last1 = last2 = 0.0
     done1 = done2 = False
     for k in range(REFINE_STEPS):
-        if not done1:
-            sx, sy, sine2 = _newton(ai2, bi2, ox, oy, cr, sr, aj2, bj2, p1x, p1y)
-            if k == 0 and not sine2 > CROSSING_TOL ** 2:
-                break
-            p1x, p1y = p1x + sx, p1y + sy
-            step = sx * sx + sy * sy
-            done1 = step <= small or step * step * step <= next_small * last1 * last1
-            last1 = step
-        if not done2:
-            sx, sy, sine2 = _newton(ai2, bi2, ox, oy, cr, sr, aj2, bj2, p2x, p2y)
-            if k == 0 and not sine2 > CROSSING_TOL ** 2:
-                break
-            p2x, p2y = p2x + sx, p2y + sy
-            step = sx * sx + sy * sy
-            done2 = step <= small or step * step * step <= next_small * last2 * last2
-            last2 = step
+        ok1, p1x, p1y, done1, last1 = _point_step(ai2, bi2, ox, oy, cr, sr, aj2, bj2, p1x, p1y, done1, last1,
+                                                  k == 0, small, next_small)
+        ok2, p2x, p2y, done2, last2 = _point_step(ai2, bi2, ox, oy, cr, sr, aj2, bj2, p2x, p2y, done2, last2,
+                                                  k == 0, small, next_small)
+        if not (ok1 and ok2):
+            return False, (p1x, p1y, p2x, p2y)
         if done1 and done2:
             break
     return done1 and done2, (p1x, p1y, p2x, p2y)
