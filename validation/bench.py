@@ -395,7 +395,7 @@ def table(report: dict) -> str:
     lines += ["", f"Cost exponent α (time per step ∝ N^α): {alphas}", ""]
     settled = [f"N = {r['n']}: {r['followed_per_body_step']:.3f} followed, "
                f"{r['seed_tests_per_body_step']:.4f} by the seed's test" for r in report["results"]
-               if r["engine"] == "edem-ellipse" and r["status"] == "ok" and "followed_per_body_step" in r]
+               if r["engine"] == "edem-ellipse" and r["status"] == "ok"]
     if settled:
         lines += ["Core ellipses, pairs within reach settled per body-step by following the two common "
                   "points of the step before (Newton's method, certified) or by the seed's test: "
