@@ -375,7 +375,10 @@ def _fmt(value, digits=3) -> str:
 def table(report: dict) -> str:
     """The Markdown report: the table, the exponents and the targets."""
     machine = report["machine"]
+    from validation.revision import revision_text
+
     lines = [f"# `edem bench` ({report['date']})", "", f"Command: `{report['command']}`  ",
+             f"Commit: {revision_text(report)}  ",
              f"Machine: {machine['cpu']}, {machine['cores']} cores, one thread per engine; "
              f"{machine['platform']}  ",
              "Scene: settled bed of polydisperse grains (√(ab) 4–6 mm, ellipses a/b 1.2–2.5), "
@@ -473,9 +476,11 @@ def main(args) -> int:
                 rows.append(result)
     options = (("sizes", args.sizes), ("engines", args.engines), ("steps", args.steps), ("out", args.out))
     command = "edem bench" + "".join(f" --{k} {v}" for k, v in options if v)
+    from validation.revision import revision
+
     report = {"date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "command": command + " --quick" * args.quick,
-              "machine": _machine(), "dt": dt, "steps": steps, "warmup": WARMUP, "resettle": RESETTLE,
-              "contact": CONTACT, "tile": TILE, "results": rows}
+              **revision(), "machine": _machine(), "dt": dt, "steps": steps, "warmup": WARMUP,
+              "resettle": RESETTLE, "contact": CONTACT, "tile": TILE, "results": rows}
     report["summary"] = summarise(rows, bool(args.sizes))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -13,7 +13,6 @@ import fnmatch
 import math
 import os
 import platform
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -30,9 +29,9 @@ from edem.timestep import default_dt
 from . import families, gold, mass_models, metrics, report
 from .catalog import CASES_DIR, mass_case_paths, seed_case_paths
 from .compare import FAILING, Row, judge, load_tolerances
+from .revision import revision
 from .runner import Job, run_jobs
 
-ROOT = Path(__file__).resolve().parents[1]
 QUICK_CASES = ("drop_ar20_mu00", "drop_ar20_mu05", "collide_headon", "gas_ellipses")
 """The ``--quick`` subset: a frictionless and a frictional drop, a two-body collision, and the one mass model
 that takes about a second in the core (300 ellipses colliding without walls or gravity)."""
@@ -329,15 +328,6 @@ def _claims(plan, measured) -> list[dict]:
     return out
 
 
-def _git(*argv) -> str | None:
-    try:
-        done = subprocess.run(["git", *argv], cwd=ROOT, capture_output=True, text=True, timeout=10,
-                              check=False)
-    except OSError:
-        return None
-    return done.stdout.strip() if done.returncode == 0 else None
-
-
 def header(plan, outcomes) -> dict:
     """Commit, date, versions, and each case's dt and stiffness."""
     try:
@@ -351,8 +341,6 @@ def header(plan, outcomes) -> dict:
     if yade is None:
         yade_status = [o.status for o in outcomes.values() if o.job.engine.startswith("yade")]
         yade = "missing" if "missing" in yade_status else "not run"
-    commit = _git("rev-parse", "HEAD") or "none (no commit yet)"
-    dirty = _git("status", "--porcelain")
     cases = []
     for case in plan.cases + plan.mass_cases:
         core = outcomes.get((case.name, "edem"))
@@ -360,10 +348,10 @@ def header(plan, outcomes) -> dict:
         cases.append({"case": case.name, "dt": dt, "stiffness": case.contact.stiffness,
                       "restitution": case.contact.restitution, "friction": case.contact.friction,
                       "duration": case.duration})
-    return {"commit": commit, "uncommitted_changes": bool(dirty) if dirty is not None else None,
-            "date": datetime.now(UTC).isoformat(timespec="seconds"), "python": platform.python_version(),
-            "numpy": np.__version__, "pymunk": pymunk_version, "chipmunk": chipmunk, "yade": yade,
-            "engines": plan.engines, "quick": plan.quick, "workers": plan.workers, "cases": cases}
+    return revision() | {
+        "date": datetime.now(UTC).isoformat(timespec="seconds"), "python": platform.python_version(),
+        "numpy": np.__version__, "pymunk": pymunk_version, "chipmunk": chipmunk, "yade": yade,
+        "engines": plan.engines, "quick": plan.quick, "workers": plan.workers, "cases": cases}
 
 
 def evaluate(plan: Plan, results, scale: float) -> Evaluation:

@@ -20,6 +20,7 @@ from edem.output import replace_dir
 
 from . import families, plots
 from .metrics import METRICS
+from .revision import revision_text
 
 PRESERVED = ("bench",)
 """Sub-folders of the report folder that belong to other commands (``edem bench``) and are kept."""
@@ -125,10 +126,8 @@ def _row_cells(r) -> list[str]:
 
 def _header(doc: Doc, ev):
     hd = ev.header
-    flags = {True: " (uncommitted changes)", False: "", None: " (git status unknown)"}
-    dirty = flags[hd["uncommitted_changes"]]
     doc.table(["item", "value"], [
-        ["commit", hd["commit"] + dirty], ["date (UTC)", hd["date"]], ["Python", hd["python"]],
+        ["commit", revision_text(hd)], ["date (UTC)", hd["date"]], ["Python", hd["python"]],
         ["numpy", hd["numpy"]], ["pymunk", hd["pymunk"]], ["Chipmunk", hd["chipmunk"]], ["YADE", hd["yade"]],
         ["engines", ", ".join(hd["engines"])], ["mode", "--quick" if hd["quick"] else "full"],
         ["workers", str(hd["workers"])], ["wall time", f"{hd.get('wall_time_s', 0.0):.0f} s"]])
