@@ -656,7 +656,6 @@ def _pair_step(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, persistent, 
         found, nx, ny, px, py, depth = _circles(xi, yi, ai, xj, yj, aj, tol[T_ALIGN])
         return found, nx, ny, px, py, depth, NOTHING, memo, CIRCLES
     dx, dy = xj - xi, yj - yi
-    dist = _hypot(dx, dy)
     scale = max(max(ai, bi), max(aj, bj))
     ox, oy = _frame(ci, si, dx, dy)  # j's centre and axes in i's frame
     cr, sr = cj * ci + sj * si, sj * ci - cj * si
@@ -670,11 +669,14 @@ def _pair_step(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, persistent, 
                                                   tol[T_ALIGN], scale)
             return found, nx, ny, px, py, depth, POINTS, (local[0], local[1], local[2], local[3], memo[0],
                                                           memo[1], memo[2], memo[3]), FOLLOWED
-    elif (kind == AXIS or not persistent) and dist > 0.0:
-        ux, uy = (memo[0], memo[1]) if kind == AXIS else (dx / dist, dy / dist)
-        separated, ux, uy = _separated(dx, dy, ux, uy, ci, si, ai, bi, cj, sj, aj, bj, SEPARATION_TOL * scale)
-        if separated:
-            return False, 0.0, 0.0, 0.0, 0.0, 0.0, AXIS, (ux, uy, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), AXIS
+    elif kind == AXIS or not persistent:  # the distance is needed here only (not by a followed pair)
+        dist = _hypot(dx, dy)
+        if dist > 0.0:
+            ux, uy = (memo[0], memo[1]) if kind == AXIS else (dx / dist, dy / dist)
+            separated, ux, uy = _separated(dx, dy, ux, uy, ci, si, ai, bi, cj, sj, aj, bj,
+                                           SEPARATION_TOL * scale)
+            if separated:
+                return False, 0.0, 0.0, 0.0, 0.0, 0.0, AXIS, (ux, uy, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), AXIS
     npts, contained, pts = _seed_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol)
     if npts != 2 or contained:
         found, nx, ny, px, py, depth = _from_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, tol, npts,

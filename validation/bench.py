@@ -189,12 +189,12 @@ def _edem_worker(scene_path: Path) -> dict:
     system.forces()
     system.advance(spec["warmup"])
     setup = time.perf_counter() - start
-    followed, seeded = system.settled
+    before = system.settled
     t0, c0 = time.perf_counter(), time.process_time()
     system.advance(spec["steps"])
     timed, cpu = time.perf_counter() - t0, time.process_time() - c0
     body, wall = system.contacts()
-    followed, seeded = (now - before for now, before in zip(system.settled, (followed, seeded), strict=True))
+    followed, seeded = (now - then for now, then in zip(system.settled, before, strict=True))
     return {"setup_s": setup, "wall_s": timed, "timed_s": cpu,
             "contacts_per_body": (2 * body + wall) / state.n,
             "version": f"edem {__version__} (kernels)", "neighbour_builds": system.builds,
