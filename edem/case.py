@@ -13,8 +13,10 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .errors import CaseError
-from .shapes import SHAPE_CODES, Shape
+from .shapes import RECTANGLE, SHAPE_CODES, Shape
 
 DAMPING_MASSES = ("contact", "translational")
 OVERLAP_TOLERANCE = 1e-3
@@ -58,7 +60,7 @@ class Wall:
     friction: float | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Body:
     shape: Shape
     density: float
@@ -177,47 +179,115 @@ def _body(reader: _Reader) -> Body:
     )
 
 
-def _csv_bodies(case_path: Path, name) -> list[Body]:
-    path = (case_path.parent / name) if case_path is not None else Path(name)
-    if not path.is_file():
-        raise CaseError(case_path, "bodies_csv", f"file not found: {path}")
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
-        header = set(rows[0]) if rows else set()
+def _csv_row(path: Path, line: int, row: dict) -> Body:
+    """One CSV row (column: text) as a body, checked like a ``[[bodies]]`` table."""
+    table: dict = {"shape": row["shape"].strip()}
+    for col in CSV_COLUMNS[1:]:
+        text = row[col].strip()
+        if text == "":
+            continue
+        try:
+            table[col] = float(text)
+        except ValueError:
+            raise CaseError(path, f"line {line}: {col}", f"not a number: {text!r}") from None
+    if table["shape"] == "circle":
+        table.pop("b", None)
+    for src, y, dst in (("x", "y", "position"), ("vx", "vy", "velocity")):
+        if src in table or y in table:
+            table[dst] = [table.pop(src, math.nan), table.pop(y, math.nan)]
+    return _body(_Reader(path, table, f"line {line}: ", _BODY))
+
+
+def _csv_rows(path: Path) -> tuple[list[int], list[list[str]]]:
+    """The data rows of a bodies CSV (a UTF-8 BOM allowed, blank lines skipped) with their line numbers, in
+    the order of :data:`CSV_COLUMNS`; a header-only file, a missing, unknown or repeated column, or a row
+    with another number of fields than the header is a :class:`CaseError`."""
+    with open(path, newline="", encoding="utf-8-sig") as fh:
+        reader = csv.reader(fh)
+        header = [h.strip() for h in next(reader, [])]
+        lines, rows = [], []
+        for row in reader:
+            if row:
+                lines.append(reader.line_num)
+                rows.append(row)
+    if not header:
+        raise CaseError(path, "header", f"empty file: no header (need {','.join(CSV_COLUMNS)}) and no rows")
+    unknown = [h for h in header if h not in CSV_COLUMNS]
+    if unknown:
+        raise CaseError(path, "header", f"unknown column {unknown[0]!r} (known: {','.join(CSV_COLUMNS)})")
+    if len(set(header)) < len(header):
+        raise CaseError(path, "header", f"a column appears more than once: {','.join(header)}")
     missing = [c for c in CSV_COLUMNS if c not in header]
     if missing:
         raise CaseError(path, "header", f"missing columns {missing} (need {','.join(CSV_COLUMNS)})")
-    bodies = []
-    for k, row in enumerate(rows, start=2):
-        table: dict = {"shape": row["shape"].strip()}
-        for col in ("a", "b", "density", "x", "y", "angle", "vx", "vy", "spin"):
-            text = (row[col] or "").strip()
-            if text == "":
-                continue
-            try:
-                table[col] = float(text)
-            except ValueError:
-                raise CaseError(path, f"line {k}: {col}", f"not a number: {text!r}") from None
-        if table["shape"] == "circle":
-            table.pop("b", None)
-        for src, dst in (("x", "position"), ("vx", "velocity")):
-            y = "y" if src == "x" else "vy"
-            if src in table or y in table:
-                table[dst] = [table.pop(src, math.nan), table.pop(y, math.nan)]
-        bodies.append(_body(_Reader(path, table, f"line {k}: ", _BODY)))
-    if not bodies:
-        raise CaseError(path, "rows", "no bodies in the file")
-    return bodies
+    if not rows:
+        raise CaseError(path, "rows", "no rows: the file has a header and no bodies")
+    for line, row in zip(lines, rows, strict=True):
+        if len(row) != len(header):
+            raise CaseError(path, f"line {line}", f"{len(row)} fields, the header has {len(header)}")
+    order = [header.index(c) for c in CSV_COLUMNS]
+    if order != list(range(len(CSV_COLUMNS))):
+        rows = [[row[k] for k in order] for row in rows]
+    return lines, rows
+
+
+def _floats(texts: np.ndarray, empty: np.ndarray) -> np.ndarray:
+    """A column of stripped texts as floats, NaN where empty (numpy's parser, else Python's ``float``)."""
+    try:
+        return np.where(empty, "nan", texts).astype(float)
+    except ValueError:
+        return np.array([float(t) if t else math.nan for t in texts.tolist()])
+
+
+def _csv_bodies(case_path: Path, name) -> list[Body]:
+    """The bodies of a CSV, checked column by column with numpy; the first bad row (in file order) is then
+    read again by :func:`_csv_row`, whose error names its line and field."""
+    path = (case_path.parent / name) if case_path is not None else Path(name)
+    if not path.is_file():
+        raise CaseError(case_path, "bodies_csv", f"file not found: {path}")
+    lines, rows = _csv_rows(path)
+    columns = [np.char.strip(np.array([row[m] for row in rows], dtype=str)) for m in range(len(CSV_COLUMNS))]
+    del rows  # the text again, as numpy arrays: a row for an error message is rebuilt from them
+    shape, numbers = columns[0], columns[1:]
+    empty = [col == "" for col in numbers]
+    try:
+        values = [_floats(col, e) for col, e in zip(numbers, empty, strict=True)]
+    except ValueError:  # a cell that is not a number: the first bad row says which
+        for k, line in enumerate(lines):
+            _csv_row(path, line, {c: str(col[k]) for c, col in zip(CSV_COLUMNS, columns, strict=True)})
+        raise
+    a, b, density, x, y, angle, vx, vy, spin = values
+    b = np.where(shape == "circle", a, b)
+    bad = ~np.isin(shape, list(SHAPE_CODES))
+    for v, e in zip(values, empty, strict=True):
+        bad |= ~np.isfinite(v) & ~e  # "nan", "inf" typed in a cell
+    bad |= ~(a > 0) | ~(b > 0) | ~(density > 0) | empty[3] | empty[4] | (empty[6] != empty[7])
+    for k in np.flatnonzero(bad):  # the first raises
+        _csv_row(path, lines[k], {c: str(col[k]) for c, col in zip(CSV_COLUMNS, columns, strict=True)})
+    angle, vx, vy, spin = (np.nan_to_num(v, nan=0.0) for v in (angle, vx, vy, spin))
+    return [
+        Body(Shape(kind, ak, bk), dk, (xk, yk), math.radians(tk), (uk, wk), sk)
+        for kind, ak, bk, dk, xk, yk, tk, uk, wk, sk in zip(
+            shape.tolist(), *(v.tolist() for v in (a, b, density, x, y, angle, vx, vy, spin)), strict=True)
+    ]
 
 
 def load_case(path) -> Case:
     """Read and check a case file; raise :class:`CaseError` naming the file and field on any problem."""
+    if not str(path).strip():
+        raise CaseError(repr(str(path)), "file", "empty path: no case file named")
     path = Path(path)
     try:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
     except FileNotFoundError:
         raise CaseError(path, "file", "not found") from None
+    except IsADirectoryError:
+        raise CaseError(path, "file", "is a folder, not a case file") from None
+    except OSError as exc:  # a symbolic-link loop, no permission, ...
+        raise CaseError(path, "file", f"cannot be read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise CaseError(path, "file", f"not UTF-8 text (byte {exc.start}): {exc.reason}") from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(path, "file", f"not valid TOML: {exc}") from None
     return case_from_dict(data, path)
@@ -295,28 +365,28 @@ def _check_pairs(case: Case) -> None:
             f"a rectangle may only meet walls: contact between body {k} (rectangle) and body {other} "
             f"({case.bodies[other].shape.kind}) is not supported; put the rectangle in a case of its own",
         )
-    for k, body in enumerate(case.bodies):
-        tol = OVERLAP_TOLERANCE * min(body.shape.a, body.shape.b)
-        for w, wall in enumerate(case.walls):
-            hits = wall_geometry(
-                body.shape.code,
-                body.shape.a,
-                body.shape.b,
-                body.position,
-                body.angle,
-                wall.point,
-                wall.normal,
+    pos = np.array([b.position for b in case.bodies], dtype=float).reshape(-1, 2)
+    angle = np.array([b.angle for b in case.bodies], dtype=float)
+    code = np.array([b.shape.code for b in case.bodies])
+    a = np.array([b.shape.a for b in case.bodies], dtype=float)
+    b = np.array([b.shape.b for b in case.bodies], dtype=float)
+    half = np.minimum(a, b)
+    for k, w in _wall_suspects(case.walls, pos, angle, code, a, b, OVERLAP_TOLERANCE * half):
+        body, wall = case.bodies[k], case.walls[w]
+        tol = OVERLAP_TOLERANCE * half[k]
+        hits = wall_geometry(body.shape.code, body.shape.a, body.shape.b, body.position, body.angle,
+                             wall.point, wall.normal)
+        depth = max((g.depth for g in hits), default=0.0)
+        if depth > tol:
+            raise CaseError(
+                case.path,
+                f"bodies[{k}].position",
+                f"body {k} starts {depth:.3g} m inside wall {w} (tolerance {tol:.3g} m)",
             )
-            depth = max((g.depth for g in hits), default=0.0)
-            if depth > tol:
-                raise CaseError(
-                    case.path,
-                    f"bodies[{k}].position",
-                    f"body {k} starts {depth:.3g} m inside wall {w} (tolerance {tol:.3g} m)",
-                )
-    for i, j in bounding_circle_pairs(case.bodies):
+    pairs = circle_pairs(pos, np.where(code == RECTANGLE, np.hypot(a, b), np.maximum(a, b)))
+    for i, j in pairs[_not_separated(pairs, pos, angle, code, a, b)].tolist():
         bi, bj = case.bodies[i], case.bodies[j]
-        tol = OVERLAP_TOLERANCE * min(bi.shape.a, bi.shape.b, bj.shape.a, bj.shape.b)
+        tol = OVERLAP_TOLERANCE * min(half[i], half[j])
         geo = pair_geometry(
             bi.position, bi.angle, bi.shape.a, bi.shape.b, bj.position, bj.angle, bj.shape.a, bj.shape.b
         )
@@ -328,21 +398,94 @@ def _check_pairs(case: Case) -> None:
             )
 
 
-def bounding_circle_pairs(bodies) -> list[tuple[int, int]]:
-    """Pairs (i < j) whose bounding circles overlap: a sweep along x, O(N log N) for spread-out bodies."""
-    xs = [(b.position[0] - b.shape.bounding_radius, k) for k, b in enumerate(bodies)]
-    xs.sort()
-    pairs = []
-    for n, (_, i) in enumerate(xs):
-        bi = bodies[i]
-        reach = bi.position[0] + bi.shape.bounding_radius
-        for x_lo, j in xs[n + 1 :]:
-            if x_lo > reach:
-                break
-            bj = bodies[j]
-            if math.dist(bi.position, bj.position) <= bi.shape.bounding_radius + bj.shape.bounding_radius:
-                pairs.append((min(i, j), max(i, j)))
-    return pairs
+def _support(ux, uy, angle, code, a, b):
+    """Support function h(u) of each body (centred at the origin) in the directions (ux, uy), vectorised."""
+    c, s = np.cos(angle), np.sin(angle)
+    px, py = ux * c + uy * s, uy * c - ux * s
+    return np.where(code == RECTANGLE, a * np.abs(px) + b * np.abs(py), np.hypot(a * px, b * py))
+
+
+_SLACK = 1e-9
+"""Relative slack of the vectorised pre-checks, so that rounding never hides a case the exact check flags."""
+
+
+def _wall_suspects(walls, pos, angle, code, a, b, tol):
+    """(body, wall) pairs, body by body, whose support-function depth h(−n) − (c − p)·n exceeds ``tol``
+    (less a slack): the exact check looks at these only."""
+    hits = []
+    for w, wall in enumerate(walls):
+        nx, ny = wall.normal
+        depth = (_support(-nx, -ny, angle, code, a, b)
+                 - ((pos[:, 0] - wall.point[0]) * nx + (pos[:, 1] - wall.point[1]) * ny))
+        hits += [(k, w) for k in np.flatnonzero(depth > tol - _SLACK * (np.abs(depth) + tol)).tolist()]
+    return sorted(hits)
+
+
+def _not_separated(pairs, pos, angle, code, a, b):
+    """Mask of the pairs not shown apart by a separating axis among the centre line and both bodies' axes
+    (two circles: their distance): only these can overlap."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    dx, dy = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1]
+    d = np.hypot(dx, dy)
+    safe = np.where(d > 0, d, 1.0)
+    axes = [(np.where(d > 0, dx / safe, 1.0), np.where(d > 0, dy / safe, 0.0))]
+    for k in (i, j):
+        c, s = np.cos(angle[k]), np.sin(angle[k])
+        axes += [(c, s), (-s, c)]
+    apart = np.zeros(len(pairs), dtype=bool)
+    for ux, uy in axes:
+        gap = (np.abs(dx * ux + dy * uy) - _support(ux, uy, angle[i], code[i], a[i], b[i])
+               - _support(ux, uy, angle[j], code[j], a[j], b[j]))
+        apart |= gap > _SLACK * d
+    return ~apart
+
+
+def circle_pairs(pos: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """(m, 2) pairs (i < j, sorted) whose circles (centres ``pos``, radii ``radius``) overlap or touch.
+
+    A cell grid, numpy-vectorised: centres binned in square cells of side 2·max(radius) (enlarged so that
+    neither axis has more than 2³⁰ cells), each cell's bodies paired with those of the same cell and of four
+    neighbours (a half-stencil), sorted by a hash of the cell; O(N log N) for bodies of similar sizes."""
+    n = len(radius)
+    if n < 2:
+        return np.empty((0, 2), dtype=np.int64)
+    lo, span = pos.min(axis=0), np.ptp(pos, axis=0)
+    cell = max(2.0 * float(radius.max()), float(span.max()) / 2**30, 1e-300)
+    cx, cy = (np.minimum((pos - lo) / cell, 2**30).astype(np.int64).T)
+    stride = int(cy.max()) + 3  # rows 0 and max + 2 stay empty: a neighbour never wraps to another column
+    key = cx * stride + cy + 1
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    cells, first, count = np.unique(sorted_key, return_index=True, return_counts=True)
+    rank = np.arange(n) - np.repeat(first, count)  # each sorted body's place within its cell
+    out = []
+    for offset in (0, 1, stride - 1, stride, stride + 1):
+        if offset == 0:  # the same cell: the bodies after this one
+            base, many = np.arange(n) + 1, np.repeat(count, count) - rank - 1
+        else:
+            where = np.searchsorted(cells, sorted_key + offset)
+            found = cells[np.minimum(where, len(cells) - 1)] == sorted_key + offset
+            base = np.where(found, first[np.minimum(where, len(cells) - 1)], 0)
+            many = np.where(found, count[np.minimum(where, len(cells) - 1)], 0)
+        total = int(many.sum())
+        if total == 0:
+            continue
+        src = np.repeat(np.arange(n), many)
+        partner = np.arange(total) - np.repeat(np.cumsum(many) - many, many) + np.repeat(base, many)
+        i, j = order[src], order[partner]
+        reach = radius[i] + radius[j]
+        near = (pos[j, 0] - pos[i, 0]) ** 2 + (pos[j, 1] - pos[i, 1]) ** 2 <= reach * reach * (1 + 1e-12)
+        out.append(np.column_stack([np.minimum(i[near], j[near]), np.maximum(i[near], j[near])]))
+    if not out:
+        return np.empty((0, 2), dtype=np.int64)
+    pairs = np.concatenate(out)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def bounding_circle_pairs(bodies) -> np.ndarray:
+    """Pairs (i < j, sorted) of bodies whose bounding circles overlap (:func:`circle_pairs`)."""
+    pos = np.array([b.position for b in bodies], dtype=float).reshape(-1, 2)
+    return circle_pairs(pos, np.array([b.shape.bounding_radius for b in bodies], dtype=float))
 
 
 def _check_dt(case: Case) -> None:

@@ -1,7 +1,8 @@
 """The ``edem`` command: ``run`` one case in one engine, ``validate`` the core, ``bench`` its speed.
 
 Exit status: 0 success; 1 a check failed, a run blew up or an engine failed; 2 bad input (case file,
-option); 3 a reference engine is missing; 4 an engine refused the case (outside what it models).
+option, an --out edem may not replace); 3 a reference engine is missing; 4 an engine refused the case
+(outside what it models); 130 interrupted (Ctrl-C), with the previous output left as it was.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import sys
 from pathlib import Path
 
 from .errors import CaseError, EdemError, EngineMissing, EngineRefusal
+from .safety import EXIT_INTERRUPTED, remove_stale_temp
 
 EXIT_FAIL, EXIT_INPUT, EXIT_MISSING, EXIT_REFUSED = 1, 2, 3, 4
 
@@ -18,13 +20,18 @@ EXIT_FAIL, EXIT_INPUT, EXIT_MISSING, EXIT_REFUSED = 1, 2, 3, 4
 def _run(args) -> int:
     from .case import load_case
     from .engines import engine_label, parse_engine, run_engine
-    from .output import write_run
+    from .output import RUN_FILES, write_run
+    from .safety import check_out, is_safe_name
 
     case = load_case(args.case)
     label = engine_label(*parse_engine(args.engine))
-    out = Path(args.out) if args.out else Path("out") / case.name / label.replace(":", "-")
-    result = run_engine(args.engine, case)
-    write_run(result, out)
+    if args.out is None and not is_safe_name(case.name):
+        raise CaseError(args.case, "name", f"{case.name!r} cannot name the output folder out/NAME/ENGINE "
+                        "(letters, digits, '.', '_' and '-' only, not '.' or '..'): rename it or give --out")
+    out = Path(args.out) if args.out is not None else Path("out") / case.name / label.replace(":", "-")
+    check_out(out, "run", force=args.force, known=RUN_FILES)  # before the run, which may take long
+    result = run_engine(args.engine, case, max_body_steps=args.max_body_steps)
+    write_run(result, out, force=args.force)
     first = result.impacts[0] if result.impacts else None
     print(
         f"{case.name} [{label}]: {result.steps} steps of dt = {result.dt:.4g} s "
@@ -64,24 +71,29 @@ def parser() -> argparse.ArgumentParser:
         help="edem | edem-reference | pymunk[:N] | yade-circle | yade-clump[:n] | analytic (default: edem)",
     )
     r.add_argument("--out", help="output folder (default: out/CASE/ENGINE)")
+    r.add_argument("--max-body-steps", type=float, metavar="N",
+                   help="refuse a run estimated above N body-steps (default: $EDEM_MAX_BODY_STEPS or 1e10)")
+    from validation.options import add_bench_arguments, add_force_argument, add_validate_arguments
+
+    add_force_argument(r)
     r.set_defaults(func=_run)
     v = sub.add_parser("validate", help="run the validation cases in every engine and write the report")
-    from validation.options import add_validate_arguments
-
     add_validate_arguments(v)
     v.set_defaults(func=_validate)
     b = sub.add_parser("bench", help="throughput of the core against YADE and pymunk on a settling scene")
-    from validation.options import add_bench_arguments
-
     add_bench_arguments(b)
     b.set_defaults(func=_bench)
     return p
 
 
 def main(argv=None) -> int:
-    args = parser().parse_args(argv)
     try:
+        args = parser().parse_args(argv)
+        remove_stale_temp()
         return args.func(args)
+    except KeyboardInterrupt:
+        print("edem: interrupted: stopped, the previous output is left as it was", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except CaseError as exc:
         print(f"edem: error: {exc}", file=sys.stderr)
         return EXIT_INPUT

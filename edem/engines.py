@@ -10,6 +10,7 @@ vertex count for pymunk, the clump's sphere count for YADE). Every engine is a f
 from __future__ import annotations
 
 import importlib
+import re
 
 from .errors import EdemError
 
@@ -20,8 +21,17 @@ ENGINES = {
     "pymunk": ("reference.pymunk_engine", "run", 64),
     "yade-circle": ("reference.yade_engine", "run_circle", None),
     "yade-clump": ("reference.yade_engine", "run_clump", 9),
+    "yade-levelset": ("reference.yade_levelset", "run", 40),
     "analytic": ("reference.analytic", "run", None),
 }
+MIN_RESOLUTION = {
+    "pymunk": (3, "an ellipse as a polygon needs 3 or more vertices"),
+    "yade-clump": (3, "fewer than 3 spheres do not span an ellipse's length and width (1 sphere is a circle, "
+                      "2 a dumbbell without its middle)"),
+    "yade-levelset": (4, "below 4 grid steps per semi-minor axis the grid, 2 steps past the body, no longer "
+                         "resolves an ellipse (n = 5 is already 0.12 v0 off n = 80 on a first impact)"),
+}
+"""The smallest resolution an engine models an ellipse with, and why (every other engine: 1)."""
 
 
 def parse_engine(spec: str) -> tuple[str, int | None]:
@@ -34,8 +44,10 @@ def parse_engine(spec: str) -> tuple[str, int | None]:
         return name, default
     if default is None:
         raise EdemError(f"--engine: {name} takes no resolution, got {spec!r}")
-    if not res.isdigit() or int(res) < 1:
-        raise EdemError(f"--engine: the resolution in {spec!r} must be a positive integer")
+    minimum, why = MIN_RESOLUTION.get(name, (1, ""))
+    if not re.fullmatch(r"[0-9]{1,9}", res) or int(res) < minimum:
+        raise EdemError(f"--engine: the resolution in {spec!r} must be a positive integer (ASCII digits), at "
+                        f"least {minimum}" + (f" ({name}: {why})" if why else ""))
     return name, int(res)
 
 
@@ -43,9 +55,13 @@ def engine_label(name: str, resolution: int | None) -> str:
     return name if resolution is None else f"{name}:{resolution}"
 
 
-def run_engine(spec: str, case):
-    """Run ``case`` in the engine named by ``spec`` and return its :class:`edem.output.RunResult`."""
+def run_engine(spec: str, case, max_body_steps: float | None = None):
+    """Run ``case`` in the engine named by ``spec`` and return its :class:`edem.output.RunResult`; a run
+    estimated above the budget (:func:`edem.guards.preflight`) is refused before it starts."""
+    from .guards import preflight
+
     name, res = parse_engine(spec)
+    preflight(case, name, res, max_body_steps)
     module, func, _ = ENGINES[name]
     runner = getattr(importlib.import_module(module), func)
     result = runner(case) if res is None else runner(case, res)

@@ -16,13 +16,13 @@ import time
 import numpy as np
 
 from . import __version__, kernels
+from .guards import Watch, run_dt, run_steps
 from .neighbors import VerletLists
 from .observables import kinetic_energy, potential_energy
 from .output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
 from .restitution import damping_ratio
-from .simulate import check_state, energy_scale
 from .state import State
-from .timestep import contact_time, default_dt, stability_limit
+from .timestep import contact_time, stability_limit
 
 CHECK_INTERVAL = 64
 """Steps between energy checks, as in the reference path."""
@@ -123,6 +123,13 @@ class System:
     def elastic_energy(self) -> float:
         return kernels.elastic_energy(self.ckey, self.cxi, self.cdepth, self.par, self.meta)
 
+    def depths(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The current contacts as (body, other body or −1 for a wall, depth) arrays."""
+        side, count = self.meta[kernels.M_SIDE], self.meta[kernels.M_CONTACTS]
+        walls = 4 * len(self.wall_point)
+        body, p = np.divmod(self.ckey[side, :count], walls + self.state.n)
+        return body, np.where(p < walls, -1, p - walls), self.cdepth[side, :count]
+
     def contacts(self) -> tuple[int, int]:
         """(body–body contacts, body–wall contacts) of the current step."""
         side, count = self.meta[kernels.M_SIDE], self.meta[kernels.M_CONTACTS]
@@ -150,11 +157,14 @@ def _next_stop(traj: TrajectoryRecorder, step: int, steps: int, dt: float) -> in
     return min(stop, due)
 
 
+@np.errstate(over="ignore", invalid="ignore")  # overflow is what the watch reports, with a message
 def run_fast(case, dt: float | None = None) -> RunResult:
     """Run ``case`` in the core on the compiled kernels; the same outputs as :func:`edem.simulate.run`."""
-    dt = dt if dt is not None else case.dt if case.dt is not None else default_dt(case)
-    steps = max(1, math.ceil(case.duration / dt - 1e-9))
+    dt = dt if dt is not None else run_dt(case)
+    steps = run_steps(case, dt)
     state = State.from_case(case)
+    watch = Watch(case, state, dt, steps)
+    watch.check_motion(state, 0.0)
     system = System(case, state, dt)
     traj = TrajectoryRecorder(state.n, case.sample_interval)
     impacts = ImpactRecorder(state.velocities())
@@ -167,9 +177,12 @@ def run_fast(case, dt: float | None = None) -> RunResult:
         kin, pot, el = kinetic_energy(state), potential_energy(state, case.gravity), system.elastic_energy()
         return (t, kin, pot, el, kin + pot + el)
 
+    def check(t, energy):
+        watch.check(state, t, energy, *system.depths(), step)
+
     system.forces()
     e0 = energies(0.0)
-    scale = energy_scale(case, state)
+    watch.begin(state, e0[4], e0[1], case)
     traj.record(0.0, state.table())
     energy_rows.append(e0)
     step = 0
@@ -189,11 +202,11 @@ def run_fast(case, dt: float | None = None) -> RunResult:
             continue
         if traj.due(t) or step == steps:
             row = energies(t)
-            check_state(state, t, row[4], e0[4], scale)
+            check(t, row[4])
             energy_rows.append(row)
             traj.record(t, state.table())
         elif step % CHECK_INTERVAL == 0:
-            check_state(state, t, energies(t)[4], e0[4], scale)
+            check(t, energies(t)[4])
     wall = time.perf_counter() - start
     energy = np.array(energy_rows)
     return RunResult(

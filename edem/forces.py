@@ -5,7 +5,7 @@ damping ratio whose force-clipped restitution is the target e (:func:`edem.resti
 The mass m is the contact's effective normal mass including rotation (``damping_mass = "contact"``):
 m_n = 1/(1/m_i + 1/m_j + (r_i×n)²/I_i + (r_j×n)²/I_j), so the contact point rebounds with exactly e; or the
 translational reduced mass (``"translational"``), which at an off-centre contact over-damps the contact
-(a/b = 2, tilt 30°: e = 0.8 → 0.746, REFERENCE_NOTES.md).
+(a/b = 2, tilt 30°: e = 0.8 → 0.746, docs/theory.md).
 
 Tangential: Cundall–Strack spring, F_t = −k_t ξ with ξ the stored tangential displacement, kept in the
 tangent plane as the contact turns, and capped at μ F_n (Coulomb); on slip ξ is reset to the cap.

@@ -7,12 +7,13 @@ The core and each reference adapter fill a :class:`RunResult` with the same two 
 from __future__ import annotations
 
 import json
-import shutil
-import tempfile
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .safety import staged
 
 TRAJECTORY_COLUMNS = ("t", "body", "x", "y", "angle", "vx", "vy", "omega")
 STATE_FIELDS = ("x", "y", "angle", "vx", "vy", "omega")
@@ -52,15 +53,17 @@ class RunResult:
 
 
 class TrajectoryRecorder:
-    """Samples every body's state at t = 0, every ``interval`` seconds, and at the end."""
+    """Samples every body's state at t = 0, every ``interval`` seconds, and at the end (an interval below
+    the engine's dt samples every step)."""
 
     def __init__(self, n_bodies: int, interval: float):
         self.n, self.interval, self.next_t = n_bodies, interval, 0.0
+        self.tol = 1e-12 * max(interval, 1.0)
         self.rows: list[np.ndarray] = []
         self.last_t = -np.inf
 
     def due(self, t: float) -> bool:
-        return t >= self.next_t - 1e-12 * max(self.interval, 1.0)
+        return t >= self.next_t - self.tol
 
     def record(self, t: float, state: np.ndarray) -> None:
         """``state`` is (n, 6): x, y, angle, vx, vy, omega per body."""
@@ -70,8 +73,8 @@ class TrajectoryRecorder:
         block[:, 2:] = state
         self.rows.append(block)
         self.last_t = t
-        while self.next_t <= t + 1e-12 * max(self.interval, 1.0):
-            self.next_t += self.interval
+        if self.next_t <= t + self.tol:  # the first multiple of the interval beyond t (+ tolerance)
+            self.next_t = (math.floor((t + self.tol) / self.interval) + 1.0) * self.interval
 
     def maybe_record(self, t: float, state_fn) -> None:
         if self.due(t):
@@ -131,13 +134,14 @@ def final_states(state: np.ndarray) -> list[dict]:
     ]
 
 
-def write_run(result: RunResult, out: Path) -> Path:
-    """Write ``trajectory.csv``, ``summary.json`` (and ``energy.csv``) into ``out`` atomically: the files go
-    to a temporary folder beside it, which replaces ``out`` only once complete."""
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
+RUN_FILES = ("trajectory.csv", "summary.json", "energy.csv")
+"""What ``edem run`` writes into its output folder (besides the manifest, :data:`edem.safety.MARKER`)."""
+
+
+def write_run(result: RunResult, out: Path, force: bool = False) -> Path:
+    """Write ``trajectory.csv``, ``summary.json`` (and ``energy.csv``) into ``out`` atomically through
+    :func:`edem.safety.staged`: a folder edem did not write is refused (or, with ``force``, moved aside)."""
+    with staged(out, "run", force=force, known=RUN_FILES, case=result.case, engine=result.engine) as tmp:
         tr = result.trajectory
         table = np.column_stack([tr[c] for c in TRAJECTORY_COLUMNS]) if len(tr["t"]) else np.empty((0, 8))
         fmt = ["%.17g", "%d"] + ["%.17g"] * 6
@@ -160,22 +164,7 @@ def write_run(result: RunResult, out: Path) -> Path:
                 fmt="%.17g",
             )
         (tmp / "summary.json").write_text(json.dumps(result.summary(), indent=1) + "\n")
-        replace_dir(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
-
-
-def replace_dir(new: Path, target: Path) -> None:
-    """Move the finished folder ``new`` to ``target``, replacing what was there; never half-written."""
-    old = None
-    if target.exists():
-        old = target.with_name(f".{target.name}.old-{new.name.rsplit('-', 1)[-1]}")
-        target.rename(old)
-    new.rename(target)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    return Path(out)
 
 
 def read_summary(out: Path) -> dict:

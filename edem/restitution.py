@@ -3,7 +3,7 @@
 The overlap x obeys m* x'' + c x' + k x = 0 from x(0) = 0, x'(0) = v0, with ω0 = √(k/m*) and
 ζ = c / (2√(k m*)). DEM codes (this one, YADE) clip attraction, so the contact ends when the force
 k x + c x' returns to zero, not when the overlap does; the restitution of that force-based end is what the
-core's dashpot is sized from (see ../shared/REFERENCE_NOTES.md):
+core's dashpot is sized from (see docs/theory.md):
 
 * ζ < 1: e = exp(−2ζ·arccos ζ / √(1−ζ²)), duration 2·arccos ζ / ωd with ωd = ω0√(1−ζ²);
 * ζ = 1: e = e⁻², duration 2/ω0;
@@ -31,10 +31,16 @@ def clipped_restitution(zeta: float) -> float:
         return math.exp(-2.0)
     if zeta < 1.0:
         return math.exp(-2.0 * zeta * math.acos(zeta) / math.sqrt(1.0 - zeta * zeta))
-    root = math.sqrt(zeta * zeta - 1.0)
-    s1, s2 = -zeta + root, -zeta - root  # in units of ω0
-    t = 2.0 * math.log(s2 / s1) / (s1 - s2)
+    s1, s2 = _overdamped_roots(zeta)
+    t = 4.0 * math.log(-s2) / (s1 - s2)  # ln(s2/s1) = 2 ln(−s2) as s1·s2 = 1
     return -(s1 * math.exp(s1 * t) - s2 * math.exp(s2 * t)) / (s1 - s2)
+
+
+def _overdamped_roots(zeta: float) -> tuple[float, float]:
+    """Roots s1 > s2 of s² + 2ζs + 1 = 0 (ζ > 1, units of ω0) without cancellation or overflow up to the
+    largest float: s2 = −ζ(1 + √(1 − 1/ζ²)) and s1 = 1/s2."""
+    s2 = -zeta * (1.0 + math.sqrt((1.0 - 1.0 / zeta) * (1.0 + 1.0 / zeta)))
+    return 1.0 / s2, s2
 
 
 def clipped_duration(zeta: float, omega0: float) -> float:
@@ -43,9 +49,8 @@ def clipped_duration(zeta: float, omega0: float) -> float:
         return 2.0 / omega0
     if zeta < 1.0:
         return 2.0 * math.acos(zeta) / (omega0 * math.sqrt(1.0 - zeta * zeta))
-    root = math.sqrt(zeta * zeta - 1.0)
-    s1, s2 = -zeta + root, -zeta - root
-    return 2.0 * math.log(s2 / s1) / ((s1 - s2) * omega0)
+    s1, s2 = _overdamped_roots(zeta)
+    return 4.0 * math.log(-s2) / ((s1 - s2) * omega0)
 
 
 def overlap_restitution(zeta: float) -> float:

@@ -12,24 +12,20 @@ the compiled mass-model kernels are tested against. One step (kick–drift–kic
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import __version__
-from .errors import SimulationBlowUp
 from .forces import cross, dashpot, effective_normal_mass, normal_force, tangential_force
 from .geometry import pair_geometry, wall_geometry
+from .guards import Watch, run_dt, run_steps
 from .observables import kinetic_energy, potential_energy
 from .output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
 from .restitution import damping_ratio
 from .state import State
-from .timestep import contact_time, default_dt, stability_limit
-
-ENERGY_GROWTH_LIMIT = 0.05
-"""A run stops when its mechanical energy exceeds the start's by this fraction of the energy scale."""
+from .timestep import contact_time, stability_limit
 
 
 @dataclass
@@ -140,35 +136,14 @@ class ContactForces:
         )
 
 
-def energy_scale(case, state: State) -> float:
-    """Energy against which growth is judged: kinetic energy plus Σ m|g|·size (J per metre)."""
-    g = math.hypot(*case.gravity)
-    sizes = np.array([b.shape.bounding_radius for b in case.bodies])
-    return kinetic_energy(state) + float(np.sum(state.mass * g * sizes)) + 1e-300
-
-
-def check_state(state: State, t: float, energy: float, start_energy: float, scale: float) -> None:
-    """Stop a run that produced non-finite numbers or gained energy it has no source for."""
-    if not (
-        np.all(np.isfinite(state.pos)) and np.all(np.isfinite(state.vel)) and np.all(np.isfinite(state.omega))
-    ):
-        raise SimulationBlowUp(
-            f"t = {t:.6g} s: non-finite positions or velocities (the run blew up; reduce dt)"
-        )
-    if energy - start_energy > ENERGY_GROWTH_LIMIT * scale:
-        raise SimulationBlowUp(
-            f"t = {t:.6g} s: mechanical energy grew by {energy - start_energy:.3g} J/m "
-            f"(> {ENERGY_GROWTH_LIMIT:.0%} of the energy scale {scale:.3g} J/m) without a source; "
-            "the time step is too large for the contact stiffness"
-        )
-
-
+@np.errstate(over="ignore", invalid="ignore")  # overflow is what the watch reports, with a message
 def run(case, *, dt: float | None = None) -> RunResult:
     """Run ``case`` in the core (reference path) and return its trajectory, impacts and summary."""
-    dt = dt if dt is not None else case.dt if case.dt is not None else default_dt(case)
-    steps = max(1, math.ceil(case.duration / dt - 1e-9))
+    dt = dt if dt is not None else run_dt(case)
+    steps = run_steps(case, dt)
     state = State.from_case(case)
     forces = ContactForces(case, state)
+    watch = Watch(case, state, dt, steps)
     traj = TrajectoryRecorder(state.n, case.sample_interval)
     impacts = ImpactRecorder(state.velocities())
     energy_rows = []
@@ -178,9 +153,15 @@ def run(case, *, dt: float | None = None) -> RunResult:
         kin, pot, el = kinetic_energy(state), potential_energy(state, case.gravity), forces.elastic_energy()
         return (t, kin, pot, el, kin + pot + el)
 
+    def check(t, energy, step):
+        keys = [(i, j if kind == "body" else -1, c.depth) for (i, kind, j, _), c in forces.contacts.items()]
+        i, j, depth = np.array(keys, dtype=float).reshape(-1, 3).T
+        watch.check(state, t, energy, i.astype(int), j.astype(int), depth, step)
+
+    watch.check_motion(state, 0.0)
     f, tq = forces(state, dt)
     e0 = energies(0.0)
-    scale = energy_scale(case, state)
+    watch.begin(state, e0[4], e0[1], case)
     traj.record(0.0, state.table())
     energy_rows.append(e0)
     for step in range(1, steps + 1):
@@ -195,11 +176,11 @@ def run(case, *, dt: float | None = None) -> RunResult:
         impacts.step(t, state.velocities(), forces.partners())
         if traj.due(t) or step == steps:
             row = energies(t)
-            check_state(state, t, row[4], e0[4], scale)
+            check(t, row[4], step)
             energy_rows.append(row)
             traj.record(t, state.table())
         elif step % 64 == 0:
-            check_state(state, t, energies(t)[4], e0[4], scale)
+            check(t, energies(t)[4], step)
     wall = time.perf_counter() - start
     energy = np.array(energy_rows)
     return RunResult(

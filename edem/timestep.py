@@ -6,9 +6,16 @@ ellipse (the largest offset of its lowest point from the centroid) and √(a²+b
 the largest tangential lever arm is the bounding radius. The stiffest mode is bounded by the two most
 mobile bodies in contact with each other (or one body on a wall), normal and tangential alike.
 
-T_c = π/ω_max is the undamped half-period of that mode; the default dt is T_c/50 (restitution is biased
-high by +0.006 at T_c/50 for e = 0.5, REFERENCE_NOTES.md). Explicit integration of a damped oscillator is
+T_c = π/ω_max is the undamped half-period of that mode. Explicit integration of a damped oscillator is
 stable for dt < 2(√(1+ζ²) − ζ)/ω, the limit a user-given dt must stay under.
+
+The default dt resolves the faster of the mode's two rates, the spring's ω and the dashpot's c/m = 2ζω, with
+50 steps per π: dt = T_c / (50·max(1, 2ζ)) (T_c/50 for ζ ≤ ½, i.e. e ≳ 0.3; restitution is biased high by
++0.006 at T_c/50 for e = 0.5, docs/theory.md). For ζ ≫ 1 the limit is ≈ 1/(ζω), so the default stays at
+π/100 ≈ 3 % of it whatever e; T_c/50 alone crosses the limit at ζ ≈ 16 (e ≈ 1e-3). The default is also at
+most the sampling interval and duration/1000. A dt above five times the damping-resolved default,
+T_c / (10·max(1, 2ζ)), is inaccurate: :func:`verlet_restitution` gives the first-impact restitution the
+integrator then produces.
 """
 
 from __future__ import annotations
@@ -19,6 +26,10 @@ from .restitution import damping_ratio
 from .shapes import CIRCLE, ELLIPSE
 
 DEFAULT_STEPS_PER_CONTACT = 50
+ACCURATE_STEPS_PER_CONTACT = 10
+"""Fewest steps per T_c (per T_c/(2ζ) when ζ > ½) a dt may give without an accuracy warning."""
+MIN_STEPS_PER_RUN = 1000
+"""The default dt gives at least this many steps per run."""
 
 
 def _mobilities(body) -> tuple[float, float]:
@@ -49,8 +60,44 @@ def contact_time(case) -> float:
     return math.pi / omega_max(case)
 
 
+def damping_factor(case) -> float:
+    """max(1, 2ζ): how much faster than the spring the dashpot's rate c/m = 2ζω is."""
+    return max(1.0, 2.0 * worst_damping_ratio(case))
+
+
+def resolved_dt(case, steps_per_contact: float) -> float:
+    """T_c / (steps_per_contact · max(1, 2ζ)): the dt giving that many steps per the mode's fastest rate."""
+    return contact_time(case) / (steps_per_contact * damping_factor(case))
+
+
 def default_dt(case) -> float:
-    return contact_time(case) / DEFAULT_STEPS_PER_CONTACT
+    """T_c/(50·max(1, 2ζ)), at most the sampling interval and duration/1000."""
+    return min(resolved_dt(case, DEFAULT_STEPS_PER_CONTACT), case.sample_interval,
+               case.duration / MIN_STEPS_PER_RUN)
+
+
+def accuracy_limit(case) -> float:
+    """Largest dt without an accuracy warning: T_c/(10·max(1, 2ζ))."""
+    return resolved_dt(case, ACCURATE_STEPS_PER_CONTACT)
+
+
+def verlet_restitution(zeta: float, omega_dt: float, phase: float = 0.0) -> float:
+    """Restitution the velocity-Verlet loop gives a force-clipped spring–dashpot of damping ratio ζ at a step
+    of ω·dt, the contact starting ``phase`` (0 ≤ phase < 1) of a step before the first step's end.
+
+    The same kick–drift–kick as :mod:`edem.simulate`, in units of m = k = 1 and unit approach speed, run to
+    the first step with no overlap (at most 10⁶ steps)."""
+    dt, depth, speed, force = omega_dt, -phase * omega_dt, 1.0, 0.0
+    touched = False
+    for _ in range(1_000_000):
+        speed -= 0.5 * dt * force
+        depth += dt * speed
+        force = max(0.0, depth + 2.0 * zeta * speed) if depth > 0.0 else 0.0
+        speed -= 0.5 * dt * force
+        touched = touched or depth > 0.0
+        if touched and depth <= 0.0:
+            break
+    return -speed
 
 
 def worst_damping_ratio(case) -> float:
@@ -65,4 +112,4 @@ def worst_damping_ratio(case) -> float:
 def stability_limit(case) -> float:
     """Largest stable dt (s) of the explicit integrator for the stiffest damped mode."""
     zeta = worst_damping_ratio(case)
-    return 2.0 * (math.sqrt(1.0 + zeta * zeta) - zeta) / omega_max(case)
+    return 2.0 / ((math.hypot(1.0, zeta) + zeta) * omega_max(case))  # 2(√(1+ζ²) − ζ)/ω, no cancellation

@@ -1,6 +1,6 @@
 """Closed-form rigid-body impacts in 2D: one body on a rigid wall, two bodies without friction.
 
-Formulas from ../shared/REFERENCE_NOTES.md ("Rigid-body impact of an ellipse on a rigid floor") and Stronge,
+Formulas from docs/theory.md ("Rigid-body impact of an ellipse on a rigid floor") and Stronge,
 *Impact Mechanics* (Cambridge, 2000: planar impact with friction, energetic restitution). Conventions: spin
 counter-clockwise positive, ``r × P = r_x P_y − r_y P_x``, the velocity of a body point ``c + r`` is
 ``v + ω ẑ × r = (v_x − ω r_y, v_y + ω r_x)``.

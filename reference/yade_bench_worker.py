@@ -4,7 +4,7 @@ Runs inside Debian's own python3 (OMP_NUM_THREADS=1 set by the caller); imports 
 reads everything from the scene that validation/bench.py writes: bodies (semi-axes, centre, angle, true 2D
 mass and moment of inertia), walls, contact law, dt, warm-up and timed steps. ``KIND`` is ``circle`` (one
 sphere per body) or ``clump`` (each ellipse as the inscribed-circle clump of CLUMP_SPHERES spheres of
-REFERENCE_NOTES.md: centres evenly on [−c, c], c = (a² − b²)/a, radii b·√(1 − x²/(a² − b²))).
+docs/theory.md: centres evenly on [−c, c], c = (a² − b²)/a, radii b·√(1 − x²/(a² − b²))).
 
 Contact law: ``ViscElMat`` with absolute kn, ks, cn (YADE combines two materials' values in series), so the
 bodies' kn = 2 k_n, ks = 2 k_t, and cn_i = 2ζ√(2 k_n m_i) gives the core's dashpot 2ζ√(k_n m*) between

@@ -33,6 +33,7 @@ from edem.engines import engine_label
 from edem.errors import EngineFailure, EngineMissing, EngineRefusal, SimulationBlowUp
 from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
 from edem.restitution import damping_ratio
+from edem.safety import child_guard, owned_prefix
 from edem.shapes import CIRCLE, ELLIPSE
 from edem.timestep import default_dt
 
@@ -45,6 +46,10 @@ WORKER = Path(__file__).with_name("yade_worker.py")
 DEFAULT_TIMEOUT = 900.0
 """Seconds a run may take before it is killed and reported as an EngineFailure."""
 ERROR_LINES = 12
+PER_STEP_MAX_BODIES = 16
+"""Largest case the worker tracks contacts in and fixes each new contact's cn in, with a Python hook every
+step; above it (the mass models) the hook costs several times YADE's own step (docs/engines/yade.md: the
+measured costs), so the worker only samples and the materials carry the dashpots (:func:`material_dashpots`)."""
 """Last lines of YADE's stderr (blank and caret-marker lines left out) carried in an EngineFailure."""
 
 
@@ -149,37 +154,85 @@ def run_yade(case, name: str, resolution: int | None, spheres, *, own_mass: bool
     label = engine_label(name, resolution)
     walls = [wall_arguments(k, w) for k, w in enumerate(case.walls)]
     check_overlaps(case, spheres)
+    spec = yade_spec(case, walls, python, yade_py, extra_engine)
+    spec["own_mass"] = own_mass
+    spec["bodies"] = [{"spheres": group, "mass": b.mass, "inertia": b.inertia, "density": b.density,
+                       "position": list(b.position), "angle": b.angle, "velocity": list(b.velocity),
+                       "spin": b.spin} for b, group in zip(case.bodies, spheres, strict=True)]
+    materials = material_dashpots(case, spec)
+    if resolution is None:
+        model = "each body one sphere: a circle itself, an ellipse or a rectangle its equal-area circle"
+    else:
+        model = (f"a circle one sphere, an ellipse {resolution} inscribed spheres, a rectangle a grid of "
+                 f"spheres {resolution} along its long side (bumpy clumps)")
+
+    def described(out: dict) -> dict:
+        return {
+            "model": model, "resolution": resolution,
+            "contact_law": "ViscElMat, Ip2_ViscElMat_ViscElMat_ViscElPhys (frictAngle MatchMaker), "
+                           "Law2_ScGeom_ViscElPhys_Basic; new body-body contacts' cn set by the worker",
+            "cn": materials or "2ζ√(kn m*), m* = the body's mass on a wall, m_i m_j/(m_i + m_j) between "
+                                "bodies",
+            "damping_mass": f"translational (the case asks {case.contact.damping_mass!r})",
+            "mass_source": "YADE's own (own_mass=True)" if own_mass else "the 2D body's (m = ρ·area·1 m)",
+            "bodies": [{"body": k, "shape": b.shape.kind, "spheres": spec["bodies"][k]["spheres"], **held}
+                       for k, (b, held) in enumerate(zip(case.bodies, out["bodies"], strict=True))],
+        }
+
+    return run_spec(case, label, spec, described, python, yade_py, timeout)
+
+
+def yade_spec(case, walls: list[dict], python: str, yade_py: str, extra_engine: str | None) -> dict:
+    """The worker's input common to every YADE model (all but the bodies); EngineMissing without YADE."""
     if not Path(python).is_file() or not Path(yade_py).is_dir():
         raise EngineMissing(f"YADE is not installed ({python} or {yade_py} is missing): {INSTALL}")
     dt = case.dt if case.dt is not None else default_dt(case)
-    steps = max(1, math.ceil(case.duration / dt - 1e-9))
-    zeta = damping_ratio(case.contact.restitution)
-    spec = {
-        "dt": dt, "steps": steps, "sample_interval": case.sample_interval, "gravity": list(case.gravity),
-        "own_mass": own_mass, "extra_engine": extra_engine,
-        "contact": {"kn": case.contact.stiffness, "ks": case.contact.tangential_stiffness, "zeta": zeta,
-                    "friction": case.contact.friction},
+    return {
+        "dt": dt, "steps": max(1, math.ceil(case.duration / dt - 1e-9)),
+        "per_step": len(case.bodies) <= PER_STEP_MAX_BODIES,
+        "sample_steps": max(1, math.ceil(case.sample_interval / dt - 1e-9)),
+        "sample_interval": case.sample_interval, "gravity": list(case.gravity), "extra_engine": extra_engine,
+        "contact": {"kn": case.contact.stiffness, "ks": case.contact.tangential_stiffness,
+                    "zeta": damping_ratio(case.contact.restitution), "friction": case.contact.friction},
         "walls": [dict(w, friction=case.wall_friction(k)) for k, w in enumerate(walls)],
-        "bodies": [{"spheres": group, "mass": b.mass, "inertia": b.inertia, "density": b.density,
-                    "position": list(b.position), "angle": b.angle, "velocity": list(b.velocity),
-                    "spin": b.spin} for b, group in zip(case.bodies, spheres, strict=True)],
     }
-    start = time.perf_counter()
-    out = _run_worker(case, label, spec, python, yade_py, timeout)
-    wall_time = time.perf_counter() - start
-    return _result(case, label, resolution, spec, out, wall_time)
+
+
+def material_dashpots(case, spec: dict, scale: float = 1.0) -> str:
+    """Without the per-step hook (``spec["per_step"]`` false): cn on the materials, for YADE's series rule
+    1/cn = 1/cn_1 + 1/cn_2, and what that gives, in words ("" with the hook).
+
+    Body i carries √2·scale·2ζ√(k m_i): between bodies of equal mass m the series gives scale·2ζ√(k m/2),
+    exact; of masses m_i, m_j √2 √(m_i+m_j)/(√m_i+√m_j) times the exact value (+2.0 % at m_j/m_i = 2.25, the
+    mass models' largest). Each wall carries c̄/(√2 − 1), c̄ the bodies' mean cn: a body of cn c̄ then meets a
+    wall with c̄/√2, exact; others √2/(1 + (√2 − 1) c_i/c̄) times it (±6 % at c_i/c̄ = 0.8, 1.2). ``scale``
+    turns the translational mass into a typical contact mass (√(m_n/m) over the contacts)."""
+    if spec["per_step"]:
+        return ""
+    zeta, kn = spec["contact"]["zeta"], spec["contact"]["kn"]
+    cns = [math.sqrt(2.0) * scale * 2.0 * zeta * math.sqrt(kn * b.mass) for b in case.bodies]
+    for body, cn in zip(spec["bodies"], cns, strict=True):
+        body["cn"] = cn
+    for wall in spec["walls"]:
+        wall["cn"] = float(np.mean(cns)) / (math.sqrt(2.0) - 1.0)
+    return (f"no per-step hook ({len(case.bodies)} bodies > {PER_STEP_MAX_BODIES}): material cn, body i "
+            f"√2·{scale:.4f}·2ζ√(kn m_i), walls c̄/(√2 − 1); the series rule gives {scale:.4f}·2ζ√(kn m*) "
+            "exactly between equal masses and for a body of the mean cn on a wall, within +2 % and ±6 % "
+            "otherwise")
 
 
 def _run_worker(case, label: str, spec: dict, python: str, yade_py: str, timeout: float) -> dict:
-    """Run the worker on ``spec`` in a temporary folder and return its JSON output."""
+    """Run the worker on ``spec`` in a temporary folder and return its JSON output. The worker dies with this
+    process (also on SIGKILL); the folder is named after this process, so that a later edem removes it if
+    this process is killed (:func:`edem.safety.remove_stale_temp`)."""
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    with tempfile.TemporaryDirectory(prefix="edem-yade-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=owned_prefix("edem-yade-")) as tmp:
         spec_path, out_path = Path(tmp) / "case.json", Path(tmp) / "result.json"
         spec_path.write_text(json.dumps(spec))
         try:
             command = [python, "-I", str(WORKER), str(spec_path), str(out_path), yade_py]
             proc = subprocess.run(command, cwd=tmp, env=env, capture_output=True, text=True, timeout=timeout,
-                                  check=False)
+                                  check=False, preexec_fn=child_guard())
         except subprocess.TimeoutExpired:
             raise EngineFailure(f"{label} on {case.name}: YADE did not finish within {timeout:g} s and was "
                                 "stopped (pass a larger timeout=)") from None
@@ -196,8 +249,9 @@ def _run_worker(case, label: str, spec: dict, python: str, yade_py: str, timeout
         return json.loads(out_path.read_text())
 
 
-def _result(case, label: str, resolution: int | None, spec: dict, out: dict, wall_time: float) -> RunResult:
-    """The worker's output as a RunResult: trajectory and impacts through edem's recorders, every mapping."""
+def recorded(case, label: str, out: dict):
+    """The worker's samples and contact changes replayed into edem's recorders: (trajectory, impacts, final);
+    SimulationBlowUp on non-finite states."""
     n = len(case.bodies)
     traj = TrajectoryRecorder(n, case.sample_interval)
     for t, states in out["samples"]:
@@ -209,32 +263,29 @@ def _result(case, label: str, resolution: int | None, spec: dict, out: dict, wal
     impacts = ImpactRecorder(np.array(out["initial_velocities"], dtype=float))
     for t, velocities, contacts in out["events"]:
         impacts.step(t, np.array(velocities, dtype=float), [(int(b), str(o)) for b, o in contacts])
+    return trajectory, impacts.finish(), final_states(final)
+
+
+def run_spec(case, label: str, spec: dict, described, python: str, yade_py: str, timeout: float) -> RunResult:
+    """Run the worker on ``spec`` and return its RunResult: trajectory and impacts through edem's recorders,
+    the mapping common to every YADE model in ``parameters`` with the model's own, ``described(out)``."""
+    start = time.perf_counter()
+    out = _run_worker(case, label, spec, python, yade_py, timeout)
+    wall_time = time.perf_counter() - start
+    trajectory, impacts, final = recorded(case, label, out)
     contact = spec["contact"]
-    if resolution is None:
-        model = "each body one sphere: a circle itself, an ellipse or a rectangle its equal-area circle"
-    else:
-        model = (f"a circle one sphere, an ellipse {resolution} inscribed spheres, a rectangle a grid of "
-                 f"spheres {resolution} along its long side (bumpy clumps)")
     parameters = {
-        "model": model, "resolution": resolution, "yade_version": out["yade_version"],
-        "interpreter": "Debian python3 -I, OMP_NUM_THREADS=1", "O.dt": out["dt"],
-        "dt_source": "case" if case.dt is not None else "default_dt", "steps": out["steps"],
-        "yade_run_s": out["run_s"], "blockedDOFs": "zXY", "integrator": "NewtonIntegrator(damping=0)",
-        "gravity": [*case.gravity, 0.0],
-        "contact_law": "ViscElMat, Ip2_ViscElMat_ViscElMat_ViscElPhys (frictAngle MatchMaker), "
-                       "Law2_ScGeom_ViscElPhys_Basic; new body-body contacts' cn set by the worker",
+        "yade_version": out["yade_version"], "interpreter": "Debian python3 -I, OMP_NUM_THREADS=1",
+        "O.dt": out["dt"], "dt_source": "case" if case.dt is not None else "default_dt",
+        "steps": out["steps"], "yade_run_s": out["run_s"], "blockedDOFs": "zXY",
+        "integrator": "NewtonIntegrator(damping=0)", "gravity": [*case.gravity, 0.0],
         "kn": contact["kn"], "ks": contact["ks"], "cs": 0.0, "zeta": contact["zeta"],
-        "cn": "2ζ√(kn m*), m* = the body's mass on a wall, m_i m_j/(m_i + m_j) between bodies",
-        "cn_pairs": out["cn_pairs"],
-        "damping_mass": f"translational (the case asks {case.contact.damping_mass!r})",
-        "frictionAngle": math.atan(contact["friction"]),
+        "cn_pairs": out["cn_pairs"], "frictionAngle": math.atan(contact["friction"]),
         "walls": [{"wall": k, "utils.wall": {key: w[key] for key in ("position", "axis", "sense")},
-                   "material": {"kn": 2.0 * contact["kn"], "cn": 0.0, "ks": 2.0 * contact["ks"], "cs": 0.0},
+                   "material": {"kn": 2.0 * contact["kn"], "cn": w.get("cn", 0.0), "ks": 2.0 * contact["ks"], "cs": 0.0},
                    "frictionAngle": math.atan(w["friction"])} for k, w in enumerate(spec["walls"])],
-        "mass_source": "YADE's own (own_mass=True)" if spec["own_mass"] else "the 2D body's (m = ρ·area·1 m)",
-        "bodies": [{"body": k, "shape": b.shape.kind, "spheres": spec["bodies"][k]["spheres"], **held}
-                   for k, (b, held) in enumerate(zip(case.bodies, out["bodies"], strict=True))],
+        **described(out),
     }
     return RunResult(case=case.name, engine=label, engine_version=f"YADE {out['yade_version']}",
                      dt=out["dt"], steps=out["steps"], wall_time_s=wall_time, trajectory=trajectory,
-                     impacts=impacts.finish(), final=final_states(final), parameters=parameters)
+                     impacts=impacts, final=final, parameters=parameters)

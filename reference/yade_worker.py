@@ -2,14 +2,17 @@
 
 Standalone on purpose: Debian's python3 has its own numpy and no edem, so this script imports neither and
 takes everything from the JSON that reference/yade_engine.py writes (bodies as spheres in their body frame,
-the mass and inertia to impose, walls as ``utils.wall`` arguments, kn, ks, ζ and friction). It writes the
-trajectory samples, the contact changes and the final state back as JSON. Exit status: 0 done,
+the mass and inertia to impose, walls as ``utils.wall`` arguments or, inclined, a fixed level-set box,
+kn, ks, ζ and friction). It writes the trajectory samples, the contact changes and the final state back as
+JSON. Exit status: 0 done,
 ``EXIT_NO_YADE`` if YADE cannot be imported, 1 on any other error (traceback on stderr).
 
 Contact parameters come from the materials through YADE's series rule (a zero counts as absent): bodies and
 walls carry kn = 2k, ks = 2k_t, cs = 0; a body's cn is 2ζ√(k m) with m its mass and a wall's is 0, so a
 body–wall contact gets k, k_t and 2ζ√(k m) exactly. Friction comes from a MatchMaker: tan φ_w on wall w,
-tan φ between bodies. Between bodies the series cn would be wrong: a PyRunner placed after the
+tan φ between bodies. A spec with ``per_step`` false (a mass model) runs the PyRunner only every
+``sample_steps`` to sample, the bodies' and walls' cn as the spec gives them (its ``cn`` fields). Else, between
+bodies the series cn would be wrong: a PyRunner placed after the
 InteractionLoop sets each new body–body contact's cn to 2ζ√(k m_i m_j/(m_i + m_j)) and replaces that step's
 force with the one the law gives with it. The same PyRunner records which bodies touch and samples states.
 """
@@ -30,6 +33,7 @@ class Recorder:
     def __init__(self, sim, spec, bodies, body_of, wall_of):
         self.sim, self.bodies, self.body_of, self.wall_of = sim, bodies, body_of, wall_of
         self.zeta, self.kn = spec["contact"]["zeta"], spec["contact"]["kn"]
+        self.contact_mass = spec.get("damping_mass") == "contact"
         self.mass = [b.state.mass for b in bodies]
         self.cn_pairs = {}
         self.interval = spec["sample_interval"]
@@ -73,21 +77,41 @@ class Recorder:
 
     def step(self):
         """Runs after the InteractionLoop: records the step before (its velocities are the current ones)
-        and collects this step's contacts, fixing the new body–body ones."""
+        and collects this step's contacts, fixing the new body–body ones (every new one when the damping
+        mass is the contact's)."""
         self.record()
         touching = set()
         for inter in self.sim.interactions:  # the real ones
             id1, id2 = inter.id1, inter.id2
-            if id1 in self.wall_of:
-                touching.add((self.body_of[id2], f"wall:{self.wall_of[id1]}"))
-            elif id2 in self.wall_of:
-                touching.add((self.body_of[id1], f"wall:{self.wall_of[id2]}"))
+            new = inter.iterMadeReal == self.sim.iter
+            if id1 in self.wall_of and id2 in self.wall_of:  # a plane across an inclined wall's fixed box
+                continue
+            if id1 in self.wall_of or id2 in self.wall_of:
+                wall, body = (id1, id2) if id1 in self.wall_of else (id2, id1)
+                pair = (self.body_of[body], f"wall:{self.wall_of[wall]}")
+                touching.add(pair)
+                if new and self.contact_mass:
+                    self.fix(inter, "{}-{}".format(*pair), self.effective_mass(inter, (body,)))
             else:
                 i, j = self.body_of[id1], self.body_of[id2]
                 touching.update(((i, f"body:{j}"), (j, f"body:{i}")))
-                if inter.iterMadeReal == self.sim.iter:
-                    self.fix(inter, min(i, j), max(i, j))
+                if new:
+                    if self.contact_mass:
+                        mass = self.effective_mass(inter, (id1, id2))
+                    else:
+                        mass = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j])
+                    self.fix(inter, f"{min(i, j)}-{max(i, j)}", mass)
         self.pending = tuple(sorted(touching))
+
+    def effective_mass(self, inter, ids):
+        """The core's contact effective normal mass 1/Σ(1/m + (r × n)²/I) over the bodies ``ids``, r from
+        each centre to YADE's contact point."""
+        n, p, mobility = inter.geom.normal, inter.geom.contactPoint, 0.0
+        for bid in ids:
+            state = self.sim.bodies[bid].state
+            r = p - state.pos
+            mobility += 1.0 / state.mass + (r[0] * n[1] - r[1] * n[0]) ** 2 / state.inertia[2]
+        return 1.0 / mobility
 
     def record(self):
         """Store the contacts of the step just done if they changed, and a trajectory sample when due."""
@@ -98,13 +122,18 @@ class Recorder:
         self.prev_t, self.prev_vel, self.prev_contacts = t, vel, contacts
         if t >= self.next_t - self.tol:
             self.samples.append([t, self.states(t, vel)])
-            while self.next_t <= t + self.tol:
-                self.next_t += self.interval
+            # the first multiple of the interval beyond t, as edem.output.TrajectoryRecorder computes it
+            self.next_t = (math.floor((t + self.tol) / self.interval) + 1.0) * self.interval
 
-    def fix(self, inter, i, j):
-        """Give a new body–body contact its cn and replace this step's force by the law's with that cn."""
-        mi, mj = self.mass[i], self.mass[j]
-        cn = self.cn_pairs.setdefault(f"{i}-{j}", self.dashpot(mi * mj / (mi + mj)))
+    def fix(self, inter, key, mass):
+        """Give a new contact the cn of ``mass`` and replace this step's force by the law's with that cn.
+
+        ``cn_pairs[key]``: the pair's cn (translational mass, one value), or every contact's in turn."""
+        if self.contact_mass:
+            cn = self.dashpot(mass)
+            self.cn_pairs.setdefault(key, []).append(cn)
+        else:
+            cn = self.cn_pairs.setdefault(key, self.dashpot(mass))
         phys, geom, sim = inter.phys, inter.geom, self.sim
         s1, s2 = sim.bodies[inter.id1].state, sim.bodies[inter.id2].state
         n, p = geom.normal, geom.contactPoint
@@ -136,11 +165,14 @@ def build(spec, wrapper, utils, Vector3, Quaternion):
     kn, ks, zeta = 2.0 * contact["kn"], 2.0 * contact["ks"], contact["zeta"]
     body_of, wall_of, bodies, info, wall_mats, friction = {}, {}, [], [], [], []
     for k, wall in enumerate(spec["walls"]):
-        mat = sim.materials.append(wrapper.ViscElMat(kn=kn, cn=0.0, ks=ks, cs=0.0,
+        mat = sim.materials.append(wrapper.ViscElMat(kn=kn, cn=wall.get("cn", 0.0), ks=ks, cs=0.0,
                                                      frictionAngle=math.atan(wall["friction"])))
-        x, y = wall["position"]
-        wid = sim.bodies.append(utils.wall((x, y, 0.0), axis=wall["axis"], sense=wall["sense"],
-                                           material=mat))
+        if "levelset" in wall:  # an inclined wall: a fixed level-set box
+            wid = sim.bodies.append(level_set_body(wall, mat, wrapper, utils, Vector3, Quaternion, True)[0])
+        else:
+            x, y = wall["position"]
+            wid = sim.bodies.append(utils.wall((x, y, 0.0), axis=wall["axis"], sense=wall["sense"],
+                                               material=mat))
         wall_of[wid] = k
         wall_mats.append((mat, math.atan(wall["friction"])))
     for k, body in enumerate(spec["bodies"]):
@@ -150,20 +182,25 @@ def build(spec, wrapper, utils, Vector3, Quaternion):
         friction += [(wall_mat, mat_id, angle) for wall_mat, angle in wall_mats]
         x0, y0 = body["position"]
         c, s = math.cos(body["angle"]), math.sin(body["angle"])
-        spheres = [utils.sphere((x0 + c * u - s * v, y0 + s * u + c * v, 0.0), r, material=mat)
-                   for u, v, r in body["spheres"]]
-        if len(spheres) == 1:
-            members = [sim.bodies.append(spheres[0])]
-            b = sim.bodies[members[0]]
-            b.state.ori = Quaternion(Vector3(0.0, 0.0, 1.0), body["angle"])
+        held = {}
+        if "levelset" in body:
+            b, held = level_set_body(body, mat, wrapper, utils, Vector3, Quaternion)
+            members = [sim.bodies.append(b)]
         else:
-            disc = CLUMP_DISCRETIZATION if spec["own_mass"] else 0
-            cid, members = sim.bodies.appendClumped(spheres, discretization=disc)
-            b = sim.bodies[cid]
+            spheres = [utils.sphere((x0 + c * u - s * v, y0 + s * u + c * v, 0.0), r, material=mat)
+                       for u, v, r in body["spheres"]]
+            if len(spheres) == 1:
+                members = [sim.bodies.append(spheres[0])]
+                b = sim.bodies[members[0]]
+                b.state.ori = Quaternion(Vector3(0.0, 0.0, 1.0), body["angle"])
+            else:
+                disc = CLUMP_DISCRETIZATION if spec["own_mass"] else 0
+                cid, members = sim.bodies.appendClumped(spheres, discretization=disc)
+                b = sim.bodies[cid]
         if not spec["own_mass"]:
             b.state.mass = body["mass"]
             b.state.inertia = Vector3(body["inertia"], body["inertia"], body["inertia"])
-        mat.cn = 2.0 * zeta * math.sqrt(contact["kn"] * b.state.mass)
+        mat.cn = body.get("cn", 2.0 * zeta * math.sqrt(contact["kn"] * b.state.mass))
         b.state.blockedDOFs = "zXY"
         vx, vy = body["velocity"]
         spin = body["spin"]
@@ -179,8 +216,30 @@ def build(spec, wrapper, utils, Vector3, Quaternion):
         info.append({"mass": b.state.mass, "inertia": list(b.state.inertia), "members": len(members),
                      "centroid_offset": [b.state.pos[0] - x0, b.state.pos[1] - y0],
                      "material": {"kn": mat.kn, "cn": mat.cn, "ks": mat.ks, "cs": mat.cs,
-                                  "frictionAngle": mat.frictionAngle}})
+                                  "frictionAngle": mat.frictionAngle}, **held})
     return sim, bodies, body_of, wall_of, friction, info
+
+
+def level_set_body(body, mat, wrapper, utils, Vector3, Quaternion, fixed=False):
+    """A z-invariant 2D LevelSet body (``fixed``: not dynamic) from the grid and signed-distance field in
+    ``body["levelset"]``, at its position and angle, and what the grid alone gives (area = volume / thickness
+    of one step, I_zz per density, ∫r² dA, centroid in the body frame)."""
+    from yade.minieigenHP import Vector3i
+
+    ls = body["levelset"]
+    grid = wrapper.RegularGrid(min=Vector3(*ls["min"]), nGP=Vector3i(*ls["n"]), spacing=ls["spacing"])
+    shape = wrapper.LevelSet(twoD=True, lsGrid=grid, distField=ls["field"], nSurfNodes=ls["nodes"],
+                             nodesPath=2)
+    b = wrapper.Body()
+    b.shape = shape
+    volume, inertia = shape.volume(), shape.inertia()
+    x0, y0 = body["position"]
+    utils._commonBodySetup(b, volume, inertia, material=mat, pos=Vector3(x0, y0, 0.0), fixed=fixed)
+    b.aspherical = True
+    b.state.ori = b.state.refOri = Quaternion(Vector3(0.0, 0.0, 1.0), body["angle"])
+    thickness = ls["spacing"]
+    return b, {"surface_nodes": len(shape.surfNodes), "grid_area": volume / thickness,
+               "grid_polar_moment": inertia[2] / thickness, "grid_centre": list(shape.center())[:2]}
 
 
 def simulate(spec, yade, wrapper, utils, Vector3, Quaternion):
@@ -188,16 +247,25 @@ def simulate(spec, yade, wrapper, utils, Vector3, Quaternion):
     rec = Recorder(sim, spec, bodies, body_of, wall_of)
     import __main__
 
-    __main__.edem_yade_step = rec.step
+    if spec.get("per_step", True):
+        __main__.edem_yade_step, hook_period = rec.step, 1
+    else:  # samples only, every sample interval: the materials' cn stand (no contacts tracked or fixed)
+        __main__.edem_yade_step, hook_period = rec.record, spec["sample_steps"]
     gx, gy = spec["gravity"]
     angle = wrapper.MatchMaker(matches=friction, algo="val", val=math.atan(spec["contact"]["friction"]))
+    if spec.get("model") == "levelset":  # LS-DEM needs a collider without a Verlet distance
+        collider = wrapper.InsertionSortCollider([wrapper.Bo1_LevelSet_Aabb(), wrapper.Bo1_Wall_Aabb()],
+                                                 verletDist=0.0)
+        geometry = [wrapper.Ig2_LevelSet_LevelSet_ScGeom(), wrapper.Ig2_Wall_LevelSet_ScGeom()]
+    else:
+        collider = wrapper.InsertionSortCollider([wrapper.Bo1_Sphere_Aabb(), wrapper.Bo1_Wall_Aabb()])
+        geometry = [wrapper.Ig2_Sphere_Sphere_ScGeom(), wrapper.Ig2_Wall_Sphere_ScGeom()]
     engines = [
         wrapper.ForceResetter(),
-        wrapper.InsertionSortCollider([wrapper.Bo1_Sphere_Aabb(), wrapper.Bo1_Wall_Aabb()]),
-        wrapper.InteractionLoop([wrapper.Ig2_Sphere_Sphere_ScGeom(), wrapper.Ig2_Wall_Sphere_ScGeom()],
-                                [wrapper.Ip2_ViscElMat_ViscElMat_ViscElPhys(frictAngle=angle)],
+        collider,
+        wrapper.InteractionLoop(geometry, [wrapper.Ip2_ViscElMat_ViscElMat_ViscElPhys(frictAngle=angle)],
                                 [wrapper.Law2_ScGeom_ViscElPhys_Basic()]),
-        wrapper.PyRunner(command="edem_yade_step()", iterPeriod=1),
+        wrapper.PyRunner(command="edem_yade_step()", iterPeriod=hook_period),
         wrapper.NewtonIntegrator(damping=0.0, gravity=Vector3(gx, gy, 0.0)),
     ]
     if spec["extra_engine"]:

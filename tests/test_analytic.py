@@ -26,7 +26,7 @@ KS = (1e7, 1e8, 1e9, 1e10)
 
 
 def lowest_point(a, b, theta):
-    """(d, h): the lowest point of the tilted ellipse is at centroid + (d, −h) (REFERENCE_NOTES)."""
+    """(d, h): the lowest point of the tilted ellipse is at centroid + (d, −h) (docs/theory.md)."""
     s, c = math.sin(theta), math.cos(theta)
     h = math.sqrt(a * a * s * s + b * b * c * c)
     return -(a * a - b * b) * s * c / h, h

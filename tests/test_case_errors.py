@@ -145,3 +145,43 @@ def test_good_case_runs(tmp_path):
     path.write_text(GOOD)
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "trajectory.csv").exists() and (tmp_path / "out" / "summary.json").exists()
+
+
+CSV_HEADER = "shape,a,b,density,x,y,angle,vx,vy,spin"
+CSV_BAD = {
+    "header only": (CSV_HEADER + "\n", "rows", "no rows"),
+    "unknown column": (CSV_HEADER + ",colour\ncircle,0.01,,2650,0,0.05,0,0,0,0,red\n", "header",
+                       "unknown column 'colour'"),
+    "repeated column": (CSV_HEADER + ",a\ncircle,0.01,,2650,0,0.05,0,0,0,0,1\n", "header", "more than once"),
+    "row too short": (CSV_HEADER + "\ncircle,0.01,,2650,0,0.05,0,0,0\n", "line 2", "9 fields"),
+    "NaN typed": (CSV_HEADER + "\ncircle,0.01,,2650,0,0.05,nan,0,0,0\n", "line 2: angle", "finite"),
+    "empty file": ("", "header", "empty file"),
+}
+
+
+@pytest.mark.parametrize("label", sorted(CSV_BAD))
+def test_bad_csv_file(label, tmp_path, capsys):
+    text, field, problem = CSV_BAD[label]
+    (tmp_path / "bodies.csv").write_text(text)
+    path = tmp_path / "case.toml"
+    path.write_text('bodies_csv = "bodies.csv"\n' + GOOD.split("[[bodies]]")[0])
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    print(label, "->", err.strip())
+    assert "bodies.csv" in err and f": {field}: " in err and problem in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_csv_with_bom_and_any_column_order(tmp_path):
+    """What spreadsheets write: a UTF-8 byte-order mark before the header; columns in another order."""
+    (tmp_path / "bodies.csv").write_bytes(
+        "\ufeffx,y,shape,a,b,density,angle,vx,vy,spin\n0.0,0.05,circle,0.01,,2650,,,,\n".encode()
+    )
+    path = tmp_path / "case.toml"
+    path.write_text('bodies_csv = "bodies.csv"\n' + GOOD.split("[[bodies]]")[0])
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 0
+    from edem.case import load_case
+
+    body = load_case(path).bodies[0]
+    print(body)
+    assert body.position == (0.0, 0.05) and body.shape.a == body.shape.b == 0.01 and body.spin == 0.0

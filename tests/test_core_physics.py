@@ -49,7 +49,7 @@ def test_central_rebound_equals_restitution(make_case, shape, angle, e):
 
 
 def rigid_frictionless_drop(a, b, theta, v0, e):
-    """Rigid-body impact of an ellipse on a frictionless floor (REFERENCE_NOTES), written out here."""
+    """Rigid-body impact of an ellipse on a frictionless floor (docs/theory.md), written out here."""
     h = math.sqrt(a * a * math.sin(theta) ** 2 + b * b * math.cos(theta) ** 2)
     d = -(a * a - b * b) * math.sin(theta) * math.cos(theta) / h
     k2 = (a * a + b * b) / 4.0

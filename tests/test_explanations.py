@@ -163,3 +163,31 @@ def test_clump_spheres_touch_together_when_the_overlap_spans_them():
     assert abs(rel(got[(1e7, 33)]["impact1_omega"], theory)) > 0.05
     for n in (9, 17, 33):
         assert got[(1e9, n)]["impact1_omega"] == pytest.approx(theory, rel=0.01)
+
+
+def mid_overlap_spin_offset(case) -> tuple[float, float]:
+    """The core's first-impact ω⁺ on ``case`` (body 0 on the floor y = 0), and the change of ω⁺ predicted if
+    its friction force acted at mid-overlap (YADE's contact point) instead of at the deepest point: the
+    friction force F_x's lever arm shortens by δ/2, so Δω = −∫ F_x δ/2 dt / I along the core's own contact
+    history (F_x = m dvx/dt, δ from the pose; first order: the change's feedback on the slip is left out)."""
+    fine = replace(case, output_interval=case.duration / 20000)
+    result = run_engine("edem", fine)
+    body, track = fine.bodies[0], result.body_track(0)
+    depth = np.array([body.shape.support(a, (0.0, -1.0)) for a in track["angle"]]) - track["y"]
+    moment = body.mass * np.gradient(track["vx"], track["t"]) * np.maximum(depth, 0.0) / 2.0
+    return result.impacts[0]["post"]["omega"], -np.trapezoid(moment, track["t"]) / body.inertia
+
+
+@pytest.mark.parametrize("name", ["drop_ar15_mu05", "drop_ar20_mu05"])
+def test_mid_overlap_contact_point_explains_yade_levelset_spin(name):
+    """yade-levelset's |ω⁺| on the friction drops is larger than the core's (2.2 % and 0.4 % at n = 40) by the
+    mid-overlap lever arm: the predicted offset (+2.0 %, +0.6 %) has the measured sign and size, and the
+    prediction is the bias of tolerances.toml's ω rows."""
+    case = families.first_impact(seed(name))
+    core, predicted = mid_overlap_spin_offset(case)
+    got = first(case, "yade-levelset")["impact1_omega"]
+    print(f"{name}: core ω+ {core:.3f}, yade-levelset:40 {got:.3f} (Δ {got - core:+.3f} rad/s), predicted "
+          f"Δ {predicted:+.3f} rad/s ({predicted / core:+.2%})")
+    assert np.sign(got - core) == np.sign(predicted)
+    assert abs(got - core - predicted) < 0.4 * abs(predicted)
+    assert abs(got - core) > 0.2  # above the resolution error of n = 40 (2|ω40 − ω80| ≤ 0.15 rad/s)

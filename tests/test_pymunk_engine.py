@@ -1,7 +1,7 @@
 """The pymunk reference engine against closed forms: restitution, friction per contact, N-gon impacts,
 convergence in N, the seed cases, masses.
 
-Each test prints every measurement before it asserts. Rigid-body formulas (REFERENCE_NOTES.md) are written
+Each test prints every measurement before it asserts. Rigid-body formulas (docs/theory.md) are written
 out here, independently of the code under test.
 """
 

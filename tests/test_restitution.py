@@ -23,7 +23,7 @@ def test_damping_ratio_inverts_clipped_restitution(e):
 
 
 def test_notes_figures():
-    """REFERENCE_NOTES: the unclipped ζ used with clipping gives 0.550 and 0.808; e(ζ=1) = e⁻²."""
+    """docs/theory.md: the unclipped ζ used with clipping gives 0.550 and 0.808; e(ζ=1) = e⁻²."""
     got = [clipped_restitution(overlap_damping_ratio(e)) for e in (0.5, 0.8)]
     print("clipped e with the unclipped zeta:", got)
     assert got == pytest.approx([0.550, 0.808], abs=1e-3)

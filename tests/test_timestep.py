@@ -10,7 +10,7 @@ from edem.timestep import contact_time, default_dt, omega_max, stability_limit
 
 
 def test_omega_max_includes_rotation(make_case):
-    """REFERENCE_NOTES, an ellipse on a wall: normal √(k(1/m + (a−b)²/I)),
+    """docs/theory.md, an ellipse on a wall: normal √(k(1/m + (a−b)²/I)),
     tangential √(k_t(1 + 4a²/(a²+b²))/m)."""
     case = make_case(angle=30.0)
     body = case.bodies[0]

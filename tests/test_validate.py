@@ -149,7 +149,7 @@ def test_bad_out_and_dask_exit_2(tmp_path, capsys):
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "mine.txt").write_text("keep")
     assert validate(tmp_path, *SMALL, out="notes") == 2
-    assert "holds files but no report" in capsys.readouterr().err
+    assert "holds mine.txt, which edem did not write" in capsys.readouterr().err
     assert (tmp_path / "notes" / "mine.txt").read_text() == "keep"
     assert validate(tmp_path, *SMALL, "--dask-scheduler", "tcp://127.0.0.1:9") == 2
     assert "--dask-scheduler: cannot connect to 'tcp://127.0.0.1:9'" in capsys.readouterr().err
@@ -266,3 +266,30 @@ def test_first_impact_case_keeps_the_impact_speed():
           f"duration {first.duration:.4g} s")
     assert speed == pytest.approx(v0, rel=1e-12)
     assert first.duration < 0.1 * drop.duration
+
+
+def test_core_checked_against_yade_levelset_where_it_had_no_reference():
+    """bounce2, durations, the circle's and the ellipse's roll: the core's rows take yade-levelset as their
+    reference (its row is shown as the reference); the chaotic rest poses keep the core; without yade-levelset
+    among the engines the core is its own reference again."""
+    from validation.command import own_reference
+    from validation.compare import load_tolerances
+
+    tol = load_tolerances()
+    label = "yade-levelset:40"
+    for case, metric in (("drop_ar20_mu00", "bounce2_height"), ("drop_ar15_mu05", "impact1_duration"),
+                         ("launch_circle", "travel_x"), ("launch_ellipse", "rotation")):
+        assert own_reference(tol, label, case, metric) == label, (case, metric)
+        assert own_reference(tol, None, case, metric) in ("edem", None)
+    for case, metric in (("drop_ar20_mu00", "rest_y"), ("launch_rectangle", "rotation")):
+        assert own_reference(tol, label, case, metric) == "edem"
+    assert own_reference(tol, label, "collide_headon", "body0_vx") is None
+
+
+def test_family_extrapolates_to_zero_spacing():
+    """Richardson's extrapolation of the two finest members with the fitted order: exact for v = v∞ + C h."""
+    fam = next(f for f in families.FAMILIES if f.name == "yade-levelset-n")
+    got = {n: ("ok", 0.25 + 1.6 / n) for n in fam.values}
+    res = families.evaluate_family(fam, got, 0.25, "test")
+    assert res.status == "pass" and res.order == pytest.approx(1.0)
+    assert res.extrapolated == pytest.approx(0.25)

@@ -43,6 +43,8 @@ from pathlib import Path
 
 import numpy as np
 
+from edem.safety import check_out, child_guard, owned_prefix, staged
+
 ROOT = Path(__file__).resolve().parents[1]
 ENGINES = {  # name: (scene shape, worker)
     "edem-ellipse": ("ellipse", "edem"),
@@ -70,6 +72,10 @@ POLYGON = 32
 PYMUNK_ITERATIONS = 10
 """pymunk's own default number of solver iterations (the reference adapter raises it for accuracy)."""
 TIMEOUT = 3600
+SETTLE_CHUNK = 1000
+"""Steps of the tile's settling per call of the kernels."""
+KNOWN = ("bench.json", "bench.md", "bench.png")
+"""What ``edem bench`` writes into its output folder (besides the manifest)."""
 EXIT_MISSING = 3
 TARGETS = (  # (description, engine the core's ellipses are compared with, sizes, least ratio)
     ("core ellipses ≥ YADE circles", "yade-circle", (4000, 16000), 1.0),
@@ -123,7 +129,9 @@ def _tile(n: int, shape: str, cache: Path) -> list[dict]:
     state = State.from_case(case)
     system = System(case, state, dt)
     system.forces()
-    system.advance(math.ceil(SETTLE / dt))
+    total = math.ceil(SETTLE / dt)
+    for done in range(0, total, SETTLE_CHUNK):  # back in Python now and then: Ctrl-C stops it
+        system.advance(min(SETTLE_CHUNK, total - done))
     for row, (x, y), angle in zip(rows, state.pos, state.angle, strict=True):
         row.update(x=float(x), y=float(y), angle=math.degrees(float(angle)))
     cache.mkdir(parents=True, exist_ok=True)
@@ -273,7 +281,8 @@ def run_worker(engine: str, scene_path: Path, workdir: Path) -> dict:
         command = [sys.executable, "-m", "validation.bench", engine, str(scene_path), str(out)]
     start = time.perf_counter()
     try:
-        proc = subprocess.run(command, env=env, cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT)
+        proc = subprocess.run(command, env=env, cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT,
+                              preexec_fn=child_guard())
     except subprocess.TimeoutExpired:
         return {"status": "failed", "message": f"timed out after {TIMEOUT} s"}
     if proc.returncode == EXIT_MISSING:
@@ -442,16 +451,15 @@ def plot(report: dict, path: Path) -> None:
 
 def main(args) -> int:
     """``edem bench``: run every engine at every size, print the table, write OUT/bench.{json,md,png}."""
-    from edem.output import replace_dir
-
     sizes, engines = _sizes(args), _engines(args)
     steps = args.steps if args.steps is not None else STEPS
     if steps < 1:
         raise SystemExit("edem bench: error: --steps must be at least 1")
+    out = check_out(args.out, "bench", force=args.force, known=KNOWN)
     cache = ROOT / "out" / "bench_states"
     dt = bench_dt()
     rows = []
-    with tempfile.TemporaryDirectory(prefix="edem-bench-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=owned_prefix("edem-bench-")) as tmp:
         for n in sizes:
             scenes = {}
             for engine in engines:
@@ -482,15 +490,11 @@ def main(args) -> int:
               **revision(), "machine": _machine(), "dt": dt, "steps": steps, "warmup": WARMUP,
               "resettle": RESETTLE, "contact": CONTACT, "tile": TILE, "results": rows}
     report["summary"] = summarise(rows, bool(args.sizes))
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    staging.chmod(0o755)
-    (staging / "bench.json").write_text(json.dumps(report, indent=1) + "\n")
     markdown = table(report)
-    (staging / "bench.md").write_text(markdown)
-    plot(report, staging / "bench.png")
-    replace_dir(staging, out)
+    with staged(out, "bench", force=args.force, known=KNOWN, sizes=sizes, engines=engines) as staging:
+        (staging / "bench.json").write_text(json.dumps(report, indent=1) + "\n")
+        (staging / "bench.md").write_text(markdown)
+        plot(report, staging / "bench.png")
     print()
     print(markdown)
     return 0 if all(r["status"] != "failed" for r in rows) else 1

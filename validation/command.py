@@ -24,6 +24,7 @@ import numpy as np
 from edem.case import load_case
 from edem.engines import engine_label, parse_engine, run_engine
 from edem.errors import EdemError
+from edem.safety import check_out
 from edem.timestep import default_dt
 
 from . import families, gold, mass_models, metrics, report
@@ -37,8 +38,10 @@ QUICK_CASES = ("drop_ar20_mu00", "drop_ar20_mu05", "collide_headon", "gas_ellips
 that takes about a second in the core (300 ellipses colliding without walls or gravity)."""
 REFERENCE_SOURCES = {
     "analytic": "analytic (rigid-body impact theory)",
+    "analytic-circle": "analytic on the equal-area circles (yade-circle's shape-blind model)",
     "edem": "edem (the core)",
     "exact": "exact (conservation law)",
+    "yade-levelset": "{label} (true-shape level sets, the core's law)",
 }
 
 
@@ -58,6 +61,7 @@ class Plan:
     workers: int
     out: Path
     quick: bool
+    levelset: str | None = None  # the label of the yade-levelset engine when it runs
 
 
 @dataclass
@@ -104,13 +108,6 @@ def _select_engines(text: str) -> list[str]:
     return list(labels)
 
 
-def _check_out(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise EdemError(f"--out: {out} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / "index.md").exists():
-        raise EdemError(f"--out: {out} holds files but no report (no index.md); refusing to replace it")
-
-
 def plan_run(args) -> Plan:
     """Check every option and build the job list; EdemError naming the option on bad input."""
     workers = (os.cpu_count() or 1) if args.workers is None else args.workers
@@ -128,17 +125,17 @@ def plan_run(args) -> Plan:
     if args.update_gold and (args.quick or "edem" not in engines or args.cases != "*"):
         raise EdemError("--update-gold: needs a full run of the core on every case (no --quick, --cases '*', "
                         "edem among --engines)")
-    out = Path(args.out)
-    _check_out(out)
+    out = check_out(args.out, "validate", force=args.force, known=report.KNOWN)
     tolerances = load_tolerances(args.tolerances) if args.tolerances else load_tolerances()
     names = {parse_engine(e)[0]: e for e in engines}
+    levelset = names.get("yade-levelset")
     jobs = [Job(c, "edem", ()) for c in sorted(mass_cases, key=_body_steps, reverse=True)]
     rows = []
     for case in cases:
         groups = metrics.groups_for(case)
         jobs += [Job(case, e, groups) for e in engines]
         rows += [(case.name, m, e) for m in metrics.metric_names(case, groups) for e in engines
-                 if e != "analytic" and not (e == "edem" and _core_is_reference(m))]
+                 if e != "analytic" and e != own_reference(tolerances, levelset, case.name, m)]
     seed = {c.name: c for c in cases}
     tilt_cases = []
     if families.TILT_CASE in seed and not args.quick:
@@ -147,21 +144,20 @@ def plan_run(args) -> Plan:
         jobs += [Job(c, e, metrics.FIRST_IMPACT) for c in tilt_cases for e in tilt_engines]
         rows += [(c.name, m, e) for c in tilt_cases for m in families.TILT_METRICS for e in tilt_engines
                  if e != "analytic"]
-    chosen = ([families.QUICK_FAMILY] if args.quick else list(families.FAMILIES)) \
-        if families.FAMILY_CASE in seed else []
-    chosen = [f for f in chosen if f.engine in names]
+    chosen = [families.QUICK_FAMILY] if args.quick else list(families.FAMILIES)
+    chosen = [f for f in chosen if f.engine in names and f.case in seed]
     family_jobs = {}
     for fam in chosen:
-        base, members = fam.jobs(seed[families.FAMILY_CASE])
+        base, members = fam.jobs(seed[fam.case])
         family_jobs[fam.name] = {v: (case.name, engine_label(*parse_engine(spec)))
                                  for v, spec, case in members}
-        jobs += [Job(case, spec, metrics.FIRST_IMPACT) for _, spec, case in members]
+        jobs += [Job(case, spec, fam.groups) for _, spec, case in members]
         if fam.reference != "finest":
-            jobs.append(Job(base, "analytic", metrics.FIRST_IMPACT))
+            jobs.append(Job(base, "analytic", fam.groups))
             family_jobs[fam.name]["reference"] = (base.name, "analytic")
     tolerances.check_coverage(rows)
     return Plan(cases, mass_cases, engines, _unique(jobs), tolerances, rows, chosen, family_jobs, tilt_cases,
-                workers, out, args.quick)
+                workers, out, args.quick, levelset)
 
 
 def _planned_dt(case) -> float:
@@ -174,10 +170,15 @@ def _body_steps(case) -> float:
     return len(case.bodies) * case.duration / _planned_dt(case)
 
 
-def _core_is_reference(metric: str) -> bool:
-    """Whether the core's own value is the metric's reference (no closed form, no conservation law)."""
+def own_reference(tolerances, levelset: str | None, case: str, metric: str) -> str | None:
+    """The engine whose own value is the reference of (case, metric), shown rather than checked: yade-levelset
+    (``levelset``, its label, when it runs) where the core's tolerance entry takes it as the core's reference,
+    else the core where the metric has no closed form and no conservation law; None otherwise."""
+    core = tolerances.find(case, metric, "edem")
+    if levelset and core is not None and core.reference == "yade-levelset":
+        return levelset
     spec = metrics.METRICS[metric]
-    return spec.exact is None and not spec.closed_form
+    return "edem" if spec.exact is None and not spec.closed_form else None
 
 
 def _unique(jobs: list[Job]) -> list[Job]:
@@ -189,40 +190,59 @@ def _unique(jobs: list[Job]) -> list[Job]:
     return out
 
 
+def _translational(case, analytic) -> tuple[object, str]:
+    e = families.translational_dashpot_restitution(case, analytic)
+    return (families.with_restitution(case, e),
+            f"analytic at e' = {e:.4f} (YADE's dashpot, translational mass)")
+
+
+def _circles(case, analytic) -> tuple[object, str]:
+    return families.equal_area_circles(case), REFERENCE_SOURCES["analytic-circle"]
+
+
+DERIVED = {"analytic-translational": _translational, "analytic-circle": _circles}
+"""Analytic references on a derived case: (case, the analytic result on it) -> (derived case, source text)."""
+
+
 class References:
-    """Reference values of a (case, metric): the analytic engine's, the analytic engine's at YADE's e'
-    (run here, in this process: it is a closed form), the core's, or a conservation law's exact value."""
+    """Reference values of a (case, metric): the analytic engine's, the analytic engine's on a derived case
+    (at YADE's e', or on the equal-area circles; run here, in this process: it is a closed form), the core's,
+    yade-levelset's, or a conservation law's exact value."""
 
-    def __init__(self, cases: dict, measured: dict, outcomes: dict):
-        self.cases, self.measured, self.outcomes = cases, measured, outcomes
-        self.translational: dict[str, dict] = {}
+    def __init__(self, cases: dict, measured: dict, outcomes: dict, levelset: str | None = None):
+        self.cases, self.measured, self.outcomes, self.levelset = cases, measured, outcomes, levelset
+        self.derived: dict[tuple[str, str], tuple[dict, str]] = {}
 
-    def _analytic_translational(self, case_name: str) -> dict:
-        if case_name not in self.translational:
+    def _analytic_derived(self, case_name: str, kind: str) -> tuple[dict, str]:
+        if (case_name, kind) not in self.derived:
             outcome = self.outcomes.get((case_name, "analytic"))
-            values = {}
+            values, source = {}, ""
             if outcome is not None and outcome.status == "ok":
                 case = self.cases[case_name]
-                e = families.translational_dashpot_restitution(case, outcome.result)
-                shifted = families.with_restitution(case, e)
-                values = metrics.extract(case, run_engine("analytic", shifted), metrics.groups_for(case),
+                shifted, source = DERIVED[kind](case, outcome.result)
+                values = metrics.extract(shifted, run_engine("analytic", shifted), metrics.groups_for(case),
                                          closed_form_only=True)
-                values["e_prime"] = e
-            self.translational[case_name] = values
-        return self.translational[case_name]
+            self.derived[(case_name, kind)] = values, source
+        return self.derived[(case_name, kind)]
 
     def get(self, case: str, metric: str, kind: str | None) -> tuple[float | None, str, str]:
-        """(value, source text, origin: "exact", "analytic", "analytic-translational" or "edem"); the value
-        is None, and the text says why, when there is none."""
+        """(value, source text, origin: "exact", "analytic", "analytic-translational", "analytic-circle",
+        "edem" or yade-levelset's label); the value is None, and the text says why, when there is none."""
         spec = metrics.METRICS[metric]
         if kind is None:
             kind = "exact" if spec.exact is not None else "analytic" if spec.closed_form else "edem"
         if kind == "exact":
             return spec.exact, REFERENCE_SOURCES["exact"], kind
-        if kind == "analytic-translational":
-            values = self._analytic_translational(case)
+        if kind == "yade-levelset":
+            value = self.measured.get((case, self.levelset), {}).get(metric)
+            if value is not None:
+                return value, REFERENCE_SOURCES[kind].format(label=self.levelset), self.levelset
+            outcome = self.outcomes.get((case, self.levelset))
+            why = "not run" if outcome is None else "no value" if outcome.status == "ok" else outcome.status
+            return self._core(case, metric, f"edem (the core; yade-levelset {why})")
+        if kind in DERIVED:
+            values, source = self._analytic_derived(case, kind)
             if metric in values:
-                source = f"analytic at e' = {values['e_prime']:.4f} (YADE's dashpot, translational mass)"
                 return values[metric], source, kind
             kind = "analytic"
         if kind == "analytic":
@@ -259,18 +279,20 @@ def _row(plan, refs, outcomes, measured, case, metric, engine, scale) -> Row:
 
 
 def _reference_rows(plan, outcomes, measured) -> list[Row]:
-    """The core's own values where it is the reference (shown, not checked)."""
-    if "edem" not in plan.engines:
-        return []
+    """The values of the engine that is its own reference (the core, or yade-levelset where the core is
+    checked against it): shown, not checked."""
     out = []
     for case in plan.cases:
-        outcome = outcomes[(case.name, "edem")]
         for m in metrics.metric_names(case, metrics.groups_for(case)):
-            if _core_is_reference(m):
-                value = measured.get((case.name, "edem"), {}).get(m)
-                status = "reference" if outcome.status == "ok" else outcome.status
-                out.append(Row(case.name, m, metrics.METRICS[m].unit, "edem", value, value,
-                               REFERENCE_SOURCES["edem"], None, status, outcome.message))
+            engine = own_reference(plan.tolerances, plan.levelset, case.name, m)
+            if engine not in plan.engines:
+                continue
+            outcome = outcomes[(case.name, engine)]
+            value = measured.get((case.name, engine), {}).get(m)
+            status = "reference" if outcome.status == "ok" else outcome.status
+            source = REFERENCE_SOURCES["edem" if engine == "edem" else "yade-levelset"].format(label=engine)
+            out.append(Row(case.name, m, metrics.METRICS[m].unit, engine, value, value, source, None, status,
+                           outcome.message))
     return out
 
 
@@ -318,7 +340,7 @@ def _claims(plan, measured) -> list[dict]:
         for engine in plan.engines:
             values = {c: measured.get((c, engine), {}) for c in claim.cases}
             holds, detail = families.evaluate_claim(claim, values)
-            if engine == "edem":
+            if parse_engine(engine)[0] in families.CHECKED_CLAIM_ENGINES:
                 status = "pass" if holds else "fail" if holds is False else "error"
             else:
                 status = "info"
@@ -362,7 +384,7 @@ def evaluate(plan: Plan, results, scale: float) -> Evaluation:
                                      closed_form_only=key[1] == "analytic")
                 for key, o in outcomes.items() if o.status == "ok" and key[0] not in mass}
     cases = {o.job.case.name: o.job.case for o in results}
-    refs = References(cases, measured, outcomes)
+    refs = References(cases, measured, outcomes, plan.levelset)
     rows = [_row(plan, refs, outcomes, measured, *triple, scale) for triple in plan.rows]
     rows += _reference_rows(plan, outcomes, measured)
     order = {(c, m): k for k, (c, m, _) in enumerate(plan.rows)}
@@ -426,7 +448,7 @@ def main(args) -> int:
     ev = evaluate(plan, results, args.tolerance_scale)
     ev.header["wall_time_s"] = time.perf_counter() - start
     bad, counts = failures(ev), summary(ev)
-    report.write(ev, plan.out, counts, bad)
+    report.write(ev, plan.out, counts, bad, force=args.force)
     if args.update_gold:
         path = gold.update(ev)
         print(f"edem validate: gold rewritten: {path} (previous values beside it)")

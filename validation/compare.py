@@ -3,8 +3,10 @@
 An entry names a case glob, a metric glob and an engine glob, with ``rtol``, ``atol`` and a one-line
 ``reason``; optional ``bias`` is the relative difference the reason predicts (the check is then against
 ref·(1 + bias)), optional ``status = "info"`` or ``"not comparable"`` reports the row without checking it
-(for a baseline not expected to agree), optional ``reference`` ("analytic", "analytic-translational",
-"edem") overrides the metric's default reference. The most specific matching entry wins: an exact engine
+(for a baseline not expected to agree), optional ``reference``
+("analytic", "analytic-translational", "analytic-circle": the analytic engine on the equal-area circles,
+"edem", "yade-levelset": the true-shape level-set engine, same law as the core) overrides the metric's
+default reference. The most specific matching entry wins: an exact engine
 first, then an exact case, then an exact metric, then more literal characters; a tie is an error, and so is
 a checked (case, metric, engine) that no entry covers.
 
@@ -24,7 +26,7 @@ from edem.errors import CaseError
 
 DEFAULT_PATH = Path(__file__).with_name("tolerances.toml")
 INFO_STATUSES = ("info", "not comparable")
-REFERENCES = ("analytic", "analytic-translational", "edem")
+REFERENCES = ("analytic", "analytic-translational", "analytic-circle", "edem", "yade-levelset")
 _FIELDS = {"cases", "metric", "engines", "rtol", "atol", "reason", "bias", "status", "reference"}
 
 
@@ -75,10 +77,17 @@ class ToleranceTable:
 
     def lookup(self, case: str, metric: str, engine: str) -> Tolerance:
         """The most specific entry for the triple; CaseError naming the file when none or two tie."""
-        hits = [e for e in self.entries if e.matches(case, metric, engine)]
-        if not hits:
+        hit = self.find(case, metric, engine)
+        if hit is None:
             raise CaseError(self.path, "tolerance", f"no entry for case {case!r}, metric {metric!r}, "
                             f"engine {engine!r} (add one with a reason)")
+        return hit
+
+    def find(self, case: str, metric: str, engine: str) -> Tolerance | None:
+        """The most specific entry for the triple, None when there is none; CaseError when two tie."""
+        hits = [e for e in self.entries if e.matches(case, metric, engine)]
+        if not hits:
+            return None
         hits.sort(key=lambda e: e.specificity, reverse=True)
         if len(hits) > 1 and hits[0].specificity == hits[1].specificity:
             raise CaseError(self.path, f"tolerance[{hits[0].index}] and tolerance[{hits[1].index}]",

@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from edem.restitution import clipped_restitution, damping_ratio
-from edem.shapes import support_point
+from edem.shapes import Shape, support_point
 from edem.timestep import contact_time
 
 FIRST_IMPACT_GAP = 0.01
@@ -109,6 +109,14 @@ def translational_dashpot_restitution(case, analytic) -> float:
     return clipped_restitution(damping_ratio(case.contact.restitution) * math.sqrt(m * mobility))
 
 
+def equal_area_circles(case):
+    """``case`` with every body its circle of equal area (radius √(area/π): mass kept, inertia m r²/2), the
+    shape-blind model of ``yade-circle``."""
+    circles = tuple(replace(b, shape=Shape("circle", r, r))
+                    for b in case.bodies for r in [math.sqrt(b.shape.area / math.pi)])
+    return replace(case, name=f"{case.name}@circles", bodies=circles)
+
+
 def with_restitution(case, restitution: float):
     """``case`` with the contact restitution ``restitution``."""
     return replace(case, name=f"{case.name}@e{restitution:.4f}",
@@ -118,7 +126,7 @@ def with_restitution(case, restitution: float):
 # --- convergence families -------------------------------------------------------------------------------
 
 FAMILY_CASE = "drop_ar20_mu00"
-"""The seed case every family refines, shortened to its first impact (a/b = 2, tilt 30°, frictionless)."""
+"""The seed case most families refine, shortened to its first impact (a/b = 2, tilt 30°, frictionless)."""
 
 
 @dataclass(frozen=True)
@@ -128,7 +136,8 @@ class Family:
     (smaller is finer). The error of ``metric`` against ``reference`` ("analytic" or "analytic-translational"
     on the base case, or "finest": the member at ``reference_value``) is fitted as C·h^p; the check asks
     the finest run to beat the coarsest and, unless ``min_order`` is None (a convergence known not to be
-    monotone), p ≥ ``min_order``."""
+    monotone), p ≥ ``min_order``. ``case`` is the seed case refined, ``groups`` the metric groups measured
+    (the first impact's, or ``("collide",)``)."""
 
     name: str
     title: str
@@ -145,6 +154,8 @@ class Family:
     reference: str
     reason: str
     reference_value: float | None = None
+    case: str = FAMILY_CASE
+    groups: tuple = ("impact",)
 
     def jobs(self, seed) -> tuple[object, list[tuple[object, str, object]]]:
         """The base case, and (value, engine spec, case) of every member (the "finest" reference last)."""
@@ -187,6 +198,15 @@ FAMILIES = (
            "the ellipse turns during the contact, whose duration ∝ k^-1/2, which moves the lever arm: "
            "error ∝ k^-1/2 against the rigid impact; dt = T_c/500 keeps the dt error (erratic in where "
            "the impact falls within a step) below it"),
+    Family("yade-levelset-n", "YADE level sets: grid step h = b/n (collide_headon)", "yade-levelset", "n",
+           (10, 20, 40, 80, 160), lambda seed: seed, lambda base, n: (f"yade-levelset:{n}", base),
+           lambda n: 1.0 / n, "1/n", "body0_vy", 1.0, 0.8, "analytic",
+           "no surface node sits exactly at an ellipse's tip, and the field's gradient there tilts the "
+           "contact normal by about h/b: the head-on pair, symmetric in the core (vy+ = 0 by symmetry, the "
+           "analytic value), leaves with a spurious vy+ ∝ h. A systematic first-order error, unlike the "
+           "first wall impacts, where the lever arm is off by up to half a node spacing and the error falls "
+           "unevenly in n (docs/engines/yade-levelset.md), so a fitted order there means nothing",
+           case="collide_headon", groups=("collide",)),
 )
 QUICK_FAMILY = replace(FAMILIES[0], values=(8, 16, 32))
 """The one family of ``--quick``: three pymunk polygons, each a few hundred steps."""
@@ -202,6 +222,8 @@ class FamilyResult:
     order: float | None
     status: str
     message: str
+    extrapolated: float | None = None
+    """The metric at h → 0: Richardson's extrapolation of the two finest members with the fitted order."""
 
 
 def evaluate_family(family: Family, measured: dict, reference: float | None, source: str) -> FamilyResult:
@@ -224,14 +246,18 @@ def evaluate_family(family: Family, measured: dict, reference: float | None, sou
         return FamilyResult(family, reference, source, rows, None, "error",
                             "an error of exactly 0 cannot be fitted")
     order = float(np.polyfit(np.log(h), np.log(err), 1)[0])
+    (h1, v1), (h2, v2) = [(r["h"], r["metric"]) for r in rows[-2:]]
+    extrapolated = v2 + (v2 - v1) / ((h1 / h2) ** order - 1.0)
     finer = err[-1] < err[0]
     fast = family.min_order is None or order >= family.min_order
     need = "finest error < coarsest"
     if family.min_order is not None:
         need += f", order ≥ {family.min_order:g}"
     message = (f"fitted order {order:.2f} (expected {family.expected_order:g}); finest {err[-1]:.3g} vs "
-               f"coarsest {err[0]:.3g}; check: {need}")
-    return FamilyResult(family, reference, source, rows, order, "pass" if finer and fast else "fail", message)
+               f"coarsest {err[0]:.3g}; extrapolated to h → 0: {extrapolated:.4g} (reference "
+               f"{reference:.4g}); check: {need}")
+    return FamilyResult(family, reference, source, rows, order, "pass" if finer and fast else "fail", message,
+                        extrapolated)
 
 
 # --- the tilt sweep -------------------------------------------------------------------------------------
@@ -239,7 +265,7 @@ def evaluate_family(family: Family, measured: dict, reference: float | None, sou
 TILT_CASE = "drop_ar20_mu00"
 TILTS = (0, 15, 30, 45, 60, 75, 90)
 TILT_METRICS = ("impact1_restitution", "impact1_omega")
-TILT_ENGINES = ("edem", "analytic", "pymunk", "yade-clump")
+TILT_ENGINES = ("edem", "analytic", "pymunk", "yade-clump", "yade-levelset")
 TILT_SKIPPED = ("yade-circle: the equal-area circle is shape-blind, its first impact is the same at every "
                 "tilt (vy+/v0 = e, ω = 0), and at most tilts it would start inside the floor a first-impact "
                 "case leaves just below the ellipse")
@@ -263,6 +289,9 @@ def tilt_curves(seed, run_analytic) -> dict[str, np.ndarray]:
 
 # --- the seed's claims ----------------------------------------------------------------------------------
 
+CHECKED_CLAIM_ENGINES = ("edem", "yade-levelset")
+"""Engines whose verdict on a claim is checked: the core, and the true-shape level-set engine that runs the
+core's contact law (the others differ in law or shape, so their verdicts are reported)."""
 NOISE = 0.05
 """A claimed difference must exceed 5% (relative to the larger value): the core's frictionless first-impact
 spin is within 0.5% of theory and its dt error at T_c/50 is ~1e-3, so 5% is ten times the numerical error."""

@@ -7,7 +7,7 @@ def add_validate_arguments(p) -> None:
     p.add_argument("--cases", default="*", help="glob of case names in validation/cases (default: all)")
     p.add_argument(
         "--engines",
-        default="edem,analytic,pymunk,yade-circle,yade-clump",
+        default="edem,analytic,pymunk,yade-circle,yade-clump,yade-levelset",
         help="comma-separated engine specs (default: all)",
     )
     p.add_argument("--out", default="reports", help="report folder (default: reports/)")
@@ -19,6 +19,7 @@ def add_validate_arguments(p) -> None:
     p.add_argument("--dask-scheduler", default=None, help="run on a Dask cluster at this address")
     p.add_argument("--tolerances", default=None,
                    help="tolerances file (default: validation/tolerances.toml)")
+    add_force_argument(p)
 
 
 def add_bench_arguments(p) -> None:
@@ -27,3 +28,10 @@ def add_bench_arguments(p) -> None:
     p.add_argument("--engines", default=None, help="comma-separated subset of the bench's engines")
     p.add_argument("--steps", type=int, default=None, help="timed steps in the settled phase")
     p.add_argument("--out", default="reports/bench", help="output folder (default: reports/bench)")
+    add_force_argument(p)
+
+
+def add_force_argument(p) -> None:
+    p.add_argument("--force", action="store_true",
+                   help="move an --out that edem did not write aside (to OUT.edem-moved-TIME) instead of "
+                        "refusing it; nothing is deleted")

@@ -3,8 +3,9 @@ base64 PNG), ``results.csv`` (every per-case check; a mass-model row has its san
 its reason as the message), ``claims.csv``, ``convergence.csv`` and ``plots/``.
 
 Everything is written into a temporary folder beside the target, which replaces it only once complete
-(:func:`edem.output.replace_dir`): an interrupted run leaves the previous report as it was. Folders of
-other commands inside the target (``bench/``) are carried over.
+(:func:`edem.safety.staged`): an interrupted run leaves the previous report as it was, and a folder that
+edem did not write is never replaced. Folders of other commands inside the target (``bench/``) are carried
+over.
 """
 
 from __future__ import annotations
@@ -13,10 +14,9 @@ import base64
 import csv
 import html
 import shutil
-import tempfile
 from pathlib import Path
 
-from edem.output import replace_dir
+from edem.safety import staged
 
 from . import families, plots
 from .metrics import METRICS
@@ -24,8 +24,16 @@ from .revision import revision_text
 
 PRESERVED = ("bench",)
 """Sub-folders of the report folder that belong to other commands (``edem bench``) and are kept."""
+KNOWN = ("index.md", "index.html", "results.csv", "claims.csv", "convergence.csv", "plots/*.png",
+         *(f"{name}/*" for name in PRESERVED))
+"""Every file a report folder holds (what lets the report of an edem without manifests be replaced)."""
 STATUS_ORDER = ("pass", "explained", "fail", "error", "missing", "refused", "info", "not comparable",
                 "reference")
+FINDING_CASES = ("drop_ar20_mu05", "drop_ar15_mu05", "launch_ellipse")
+"""The friction cases whose first impact tests the core's tangential compliance against yade-levelset."""
+FINDING_METRICS = ("impact1_vx", "impact1_vy", "impact1_omega")
+BEFORE_LEVELSET = {"info": 162, "reference (the core its own)": 41}
+"""The counts of the report before yade-levelset became the core's reference (reports/ of that commit)."""
 SHAPE_EFFECT = ("packing fraction of the settled bed", "run-out distance",
                 "normalised run-out (L_f − L_i)/L_i", "slope angle of the deposit")
 """The mass-model metrics compared between a ``*_ellipses`` case and its ``*_circles`` twin."""
@@ -142,6 +150,15 @@ def _summary(doc: Doc, ev, counts: dict, failed: list[str]):
     doc.p("pass: within tolerance; explained: within tolerance of the offset its reason predicts; info / not "
           "comparable: reported, not checked (the reason says why); missing / refused: the engine is not "
           "installed / cannot model the case; fail / error: the run fails.")
+    own = sum(r.status == "reference" and r.engine == "edem" for r in ev.rows)
+    levelset = sum(r.status == "reference" and r.engine != "edem" for r in ev.rows)
+    doc.p(f"Unchecked rows: info {counts.get('info', 0)} (before yade-levelset: {BEFORE_LEVELSET['info']}); "
+          f"rows where the core is its own reference {own} (before: "
+          f"{BEFORE_LEVELSET['reference (the core its own)']}), yade-levelset's own reference rows "
+          f"{levelset}. The core's rest poses of the "
+          "drops and of launch_ellipse stay unchecked: the bodies still bounce or rock at the end, so the "
+          "pose compounds every impact's difference; launch_rectangle's rest pose is not converged in n in "
+          "yade-levelset (it tips onto its end at n = 20 and 40, not at 10 and 80).")
     missing = sorted({o.job.engine for o in ev.outcomes.values() if o.status == "missing"})
     if missing:
         doc.p("MISSING ENGINES: " + ", ".join(missing))
@@ -231,11 +248,30 @@ def _metrics(doc: Doc):
 
 def _claims(doc: Doc, ev):
     doc.h(2, "Claims")
-    doc.p("The seed's findings as measured claims. The core's verdict is checked; the other engines' are "
-          f"reported. 'differ' needs a relative difference above {families.NOISE:.0%}; values are listed per "
-          "case in the claim's order.")
+    doc.p("The seed's findings as measured claims. The core's verdict is checked, and so is yade-levelset's "
+          "(the core's law on true shapes); the other engines' are reported. 'differ' needs a relative "
+          f"difference above {families.NOISE:.0%}; values are listed per case in the claim's order.")
     doc.table(["claim", "engine", "verdict", "status", "measured"],
               [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
+
+
+def _finding(doc: Doc, ev):
+    """The friction cases' first impact in the core, yade-levelset and rigid-body theory, from this run."""
+    engines = [e for e in ("edem", ev.plan.levelset, "analytic") if e in ev.plan.engines]
+    rows = [[case, m] + [_g(ev.measured.get((case, e), {}).get(m), 5) for e in engines]
+            for case in FINDING_CASES for m in FINDING_METRICS if (case, "edem") in ev.measured]
+    if not rows or ev.plan.levelset is None:
+        return
+    doc.h(2, "The tangential-compliance finding")
+    doc.p("First impact of the friction cases, post-impact vx (m/s), vy (m/s), ω (rad/s). The core's Cundall–"
+          "Strack spring (k_t/k_n = 1) takes it tens of % away from rigid Coulomb theory (analytic); "
+          "yade-levelset runs the same law on a true ellipse with an unrelated contact algorithm and agrees "
+          "with the core within its resolution error in vx and vy. Its |ω⁺| is 0.1–2.2 % larger: YADE "
+          "applies the contact force, and takes the contact velocity, at the middle of the overlap, the "
+          "core at the deepest point, which shortens the friction force's lever arm by half the overlap "
+          "depth (predicted +2.0 %, +0.6 %, −0.1 % from the core's own contact history, "
+          "tests/test_explanations.py; checked as the bias of the ω rows).")
+    doc.table(["case", "metric"] + engines, rows)
 
 
 def _tilt(doc: Doc, ev, plot_dir: Path):
@@ -268,9 +304,10 @@ def _convergence(doc: Doc, ev, plot_dir: Path):
     for res in ev.family_results:
         fam = res.family
         doc.h(3, fam.title)
-        doc.p(f"Metric {fam.metric} on {families.FAMILY_CASE} (first impact only), against "
-              f"{_g(res.reference, 8)} from {res.reference_source}. Expected order {fam.expected_order:g}: "
-              f"{fam.reason}.")
+        scope = " (first impact only)" if fam.groups == ("impact",) else ""
+        doc.p(f"Metric {fam.metric} on {fam.case}{scope}, against {_g(res.reference, 8)} from "
+              f"{res.reference_source}; extrapolated to h → 0: {_g(res.extrapolated, 6)}. Expected order "
+              f"{fam.expected_order:g}: {fam.reason}.")
         doc.table([fam.parameter, f"h = {fam.spacing_label}", fam.metric, "|error|", "run"],
                   [[f"{r['value']:g}", _g(r["h"], 4), _g(r["metric"], 8), _g(r["error"], 4), r["status"]]
                    for r in res.rows])
@@ -301,9 +338,10 @@ def _write_csvs(ev, folder: Path):
          [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
     _csv(folder / "convergence.csv",
          ["family", "parameter", "value", "h", "metric", "value_of_metric", "reference", "error", "run",
-          "fitted_order", "expected_order", "status"],
+          "fitted_order", "expected_order", "extrapolated", "status"],
          [[res.family.name, res.family.parameter, r["value"], r["h"], res.family.metric, r["metric"],
-           res.reference, r["error"], r["status"], res.order, res.family.expected_order, res.status]
+           res.reference, r["error"], r["status"], res.order, res.family.expected_order, res.extrapolated,
+           res.status]
           for res in ev.family_results for r in res.rows])
 
 
@@ -316,6 +354,7 @@ def build(ev, folder: Path, counts: dict, failed: list[str]) -> Doc:
     _header(doc, ev)
     _summary(doc, ev, counts, failed)
     _claims(doc, ev)
+    _finding(doc, ev)
     _metrics(doc)
     _cases(doc, ev, plot_dir)
     _mass_models(doc, ev, plot_dir)
@@ -325,22 +364,17 @@ def build(ev, folder: Path, counts: dict, failed: list[str]) -> Doc:
     return doc
 
 
-def write(ev, out: Path, counts: dict, failed: list[str]) -> Path:
-    """Write the whole report into a temporary folder, then swap it in for ``out``."""
+def write(ev, out: Path, counts: dict, failed: list[str], force: bool = False) -> Path:
+    """Write the whole report into a temporary folder, then swap it in for ``out``
+    (:func:`edem.safety.staged`: a folder edem did not write is refused, or with ``force`` moved aside)."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    tmp.chmod(0o755)  # mkdtemp's 0700 would become the report folder's
-    try:
+    plan = ev.plan
+    with staged(out, "validate", force=force, known=KNOWN, engines=plan.engines, quick=plan.quick) as tmp:
         doc = build(ev, tmp, counts, failed)
         (tmp / "index.md").write_text(doc.markdown(tmp))
         (tmp / "index.html").write_text(doc.html("edem validate"))
         _write_csvs(ev, tmp)
         for name in PRESERVED:
             if (out / name).is_dir():
-                shutil.copytree(out / name, tmp / name)
-        replace_dir(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+                shutil.copytree(out / name, tmp / name, symlinks=True)
     return out

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import concurrent.futures
 import multiprocessing
+import os
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -18,6 +20,7 @@ from dataclasses import dataclass
 from edem.engines import engine_label, parse_engine, run_engine
 from edem.errors import EdemError, EngineMissing, EngineRefusal
 from edem.output import RunResult
+from edem.safety import die_with_parent
 
 
 @dataclass(frozen=True)
@@ -87,14 +90,73 @@ def run_jobs(jobs: list[Job], workers: int = 1, scheduler: str | None = None) ->
             return outcomes
         outcomes = [None] * len(jobs)
         context = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = {pool.submit(run_job, job): k for k, job in enumerate(jobs)}
+        pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                                      initializer=_start_worker, initargs=(os.getpid(),))
+        try:
+            futures = {pool.submit(_worker_job, job): k for k, job in enumerate(jobs)}
             for future in concurrent.futures.as_completed(futures):
                 outcomes[futures[future]] = future.result()
                 bar.update()
+        except BaseException:  # Ctrl-C (or a bug): stop now, not after the queued jobs
+            _stop(pool)
+            raise
+        pool.shutdown()
         return outcomes
     finally:
         bar.close()
+
+
+STOP_GRACE = 1.0
+"""Seconds the pool's workers get to end their job (kill YADE, remove temporary folders) when stopped."""
+
+
+class _Stopped(BaseException):
+    """Raised in a pool worker by SIGTERM during a job, so that the job unwinds (its YADE child killed, its
+    temporary folder removed) before the worker exits."""
+
+
+_in_job = False
+
+
+def _on_sigterm(signum, frame):
+    if _in_job:
+        raise _Stopped
+    os._exit(128 + signum)
+
+
+def _start_worker(parent: int) -> None:
+    """A pool worker's set-up: Ctrl-C is the parent's to handle (it stops the workers); SIGTERM, from the
+    parent stopping the pool or from Linux when the parent dies, ends the worker cleanly."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    die_with_parent(signal.SIGTERM, parent)
+
+
+def _worker_job(job: Job) -> Outcome:
+    """:func:`run_job` in a pool worker; exits the worker once a SIGTERM has unwound the job."""
+    global _in_job
+    _in_job = True
+    try:
+        return run_job(job)
+    except _Stopped:
+        os._exit(128 + signal.SIGTERM)
+    finally:
+        _in_job = False
+
+
+def _stop(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """Cancel the queued jobs and end the workers: SIGTERM, then SIGKILL after :data:`STOP_GRACE`."""
+    processes = list(pool._processes.values())  # the executor has no public handle on its workers
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+    deadline = time.monotonic() + STOP_GRACE
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+    for process in processes:
+        if process.is_alive():
+            process.kill()
+            process.join()
 
 
 def connect(scheduler: str):

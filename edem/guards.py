@@ -1,0 +1,271 @@
+"""What keeps a run honest: the cost budget before it starts, notes on accuracy, checks while it runs and a
+progress line.
+
+* **Budget.** Every engine's run is estimated as steps × bodies (pymunk: × the polygon's vertices per
+  ellipse, YADE clumps: × spheres per ellipse) before it starts; above :data:`MAX_BODY_STEPS` (1e10, about
+  half an hour of the core's ellipses; ``--max-body-steps`` or ``EDEM_MAX_BODY_STEPS`` override it) the run
+  is refused (:class:`CaseError`, exit 2) with the estimate and the field most responsible, judged by how far
+  each factor of the estimate lies from an ordinary case (:data:`ORDINARY`).
+* **Notes** (a line on stderr, not a Python warning): a dt above :func:`edem.timestep.accuracy_limit` with
+  the first-impact restitution the integrator will produce; an ``output_interval`` below dt (every step is
+  sampled).
+* **Checks** every 64 steps and at every sample (:class:`Watch`): non-finite numbers or energy, energy
+  growth without a source, a contact overlap above :data:`OVERLAP_LIMIT` of the smaller body's smaller
+  half-size, a body moving more than :data:`CROSSING_LIMIT` of its smaller half-size in one step. Each stops
+  the run with :class:`SimulationBlowUp` (exit 1) and says what happened.
+* **Progress**: a line on stderr after :data:`PROGRESS_FIRST` s and then every :data:`PROGRESS_EVERY` s of
+  wall time (TTY or not): simulated time, steps/s, body-steps/s, ETA.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+from .errors import CaseError, EdemError, SimulationBlowUp
+from .shapes import ELLIPSE
+from .timestep import (
+    MIN_STEPS_PER_RUN,
+    accuracy_limit,
+    contact_time,
+    damping_factor,
+    default_dt,
+    omega_max,
+    verlet_restitution,
+    worst_damping_ratio,
+)
+
+MAX_BODY_STEPS = 1e10
+"""Default budget of a run in body-steps."""
+BUDGET_VARIABLE = "EDEM_MAX_BODY_STEPS"
+MAX_TRAJECTORY_ROWS = 1e8
+"""Most trajectory rows (body samples) a run may write, in every engine."""
+MAX_PYMUNK_RESOLUTION = 1024
+"""Most vertices of a pymunk ellipse polygon (its solver sweeps grow as N²/4)."""
+ORDINARY = {"duration": 1.0, "bodies": 1e4, "stiffness": 1e6, "density": 2650.0, "size": 0.01,
+            "resolution": 64}
+"""An ordinary case (s, count, N/m, kg/m³, m, vertices): the budget's refusal names the factor farthest
+from it."""
+ENERGY_GROWTH_LIMIT = 0.05
+"""A run stops when its mechanical energy exceeds the start's by this fraction of the energy scale."""
+OVERLAP_LIMIT = 0.25
+"""Largest contact overlap, as a fraction of the smaller body's smaller half-size (DEM runs at ≲ 1 %)."""
+CROSSING_LIMIT = 0.25
+"""Largest distance a body's point may move in one step, as a fraction of its smaller half-size."""
+PROGRESS_FIRST, PROGRESS_EVERY = 5.0, 10.0
+"""Wall seconds before the first progress line and between lines."""
+
+
+def note(text: str) -> None:
+    print(f"edem: note: {text}", file=sys.stderr, flush=True)
+
+
+def budget(limit: float | None = None) -> float:
+    """The run budget: ``limit`` if given, else ``EDEM_MAX_BODY_STEPS``, else :data:`MAX_BODY_STEPS`."""
+    source = "--max-body-steps"
+    if limit is None:
+        text = os.environ.get(BUDGET_VARIABLE)
+        if text is None:
+            return MAX_BODY_STEPS
+        source = BUDGET_VARIABLE
+        try:
+            limit = float(text)
+        except ValueError:
+            limit = math.nan
+    if not limit > 0 or not math.isfinite(limit):
+        raise EdemError(f"--max-body-steps: {source} must be a positive number, got {limit!r}")
+    return float(limit)
+
+
+def run_dt(case) -> float:
+    """The dt every stepping engine runs ``case`` at: the case's, else the default."""
+    return case.dt if case.dt is not None else default_dt(case)
+
+
+def run_steps(case, dt: float) -> int:
+    return max(1, math.ceil(case.duration / dt - 1e-9))
+
+
+def _per_step(case, engine: str, resolution: int | None) -> float:
+    """Body-steps per step: bodies, an ellipse counted as its polygon's vertices or its clump's spheres."""
+    if engine not in ("pymunk", "yade-clump"):
+        return float(len(case.bodies))
+    ellipses = sum(b.shape.code == ELLIPSE for b in case.bodies)
+    return len(case.bodies) + ellipses * (resolution - 1)
+
+
+def _causes(case, dt: float, engine: str, resolution: int | None):
+    """(log10 of how far each factor of the estimate lies beyond an ordinary case, field, what it is)."""
+    tc = contact_time(case)
+    mobile = max(range(len(case.bodies)), key=lambda k: 1.0 / case.bodies[k].mass)
+    body = case.bodies[mobile]
+    size = min(body.shape.a, body.shape.b)
+    dt_tc = tc / 50.0
+    out = [
+        (math.log10(case.duration / ORDINARY["duration"]), "duration", f"duration = {case.duration:g} s"),
+        (math.log10(_per_step(case, engine, resolution) / ORDINARY["bodies"]), "bodies",
+         f"{len(case.bodies)} bodies"),
+        (0.5 * math.log10(case.contact.stiffness / ORDINARY["stiffness"]), "contact.stiffness",
+         f"contact.stiffness = {case.contact.stiffness:g} N/m (T_c = {tc:.3g} s)"),
+        (0.5 * math.log10(ORDINARY["density"] / body.density), f"bodies[{mobile}].density",
+         f"bodies[{mobile}].density = {body.density:g} kg/m³, the lightest body's (T_c = {tc:.3g} s)"),
+        (math.log10(ORDINARY["size"] / size), f"bodies[{mobile}].a",
+         f"bodies[{mobile}] half-size {size:g} m, the lightest body's (T_c = {tc:.3g} s)"),
+        (math.log10(damping_factor(case)), "contact.restitution",
+         f"contact.restitution = {case.contact.restitution:g} (damping ratio "
+         f"{worst_damping_ratio(case):.3g}: dt = T_c/(50·2ζ))"),
+    ]
+    if _per_step(case, engine, resolution) > len(case.bodies):
+        out.append((math.log10(resolution / ORDINARY["resolution"]), "--engine",
+                    f"{engine}:{resolution}, each ellipse counted {resolution} times"))
+    if case.dt is not None:
+        out.append((math.log10(dt_tc / case.dt), "dt", f"dt = {case.dt:g} s (T_c/50 = {dt_tc:.3g} s)"))
+    elif dt < dt_tc / damping_factor(case):
+        field, what = (("output_interval", f"output_interval = {dt:g} s") if dt == case.output_interval
+                       else ("duration", f"duration/{MIN_STEPS_PER_RUN} = {dt:g} s"))
+        out.append((math.log10(dt_tc / damping_factor(case) / dt), field, f"{what} caps the default dt"))
+    return out
+
+
+def preflight(case, engine: str, resolution: int | None, limit: float | None = None) -> None:
+    """Refuse (:class:`CaseError`) a run estimated above the budget, or whose trajectory would exceed
+    :data:`MAX_TRAJECTORY_ROWS`; print the accuracy notes."""
+    if engine == "pymunk" and resolution > MAX_PYMUNK_RESOLUTION:
+        raise EdemError(f"--engine: pymunk:{resolution} exceeds the largest polygon, "
+                        f"pymunk:{MAX_PYMUNK_RESOLUTION} (its solver sweeps grow as N²/4)")
+    stepping = engine != "analytic"  # closed forms take no steps
+    dt = run_dt(case) if stepping else 0.0
+    _check_trajectory(case, max(case.sample_interval, dt))  # a stepping engine samples at most every step
+    if not stepping:
+        return
+    limit = budget(limit)
+    steps = case.duration / dt
+    estimate = steps * _per_step(case, engine, resolution)
+    if estimate > limit:
+        _, field, what = max(_causes(case, dt, engine, resolution))
+        raise CaseError(
+            case.path, field,
+            f"the run would take {estimate:.3g} body-steps ({_per_step(case, engine, resolution):g} per step "
+            f"× {steps:.3g} steps of dt = {dt:.3g} s over {case.duration:g} s), above the budget {limit:.3g} "
+            f"(--max-body-steps or {BUDGET_VARIABLE} to raise it); the main cause: {what}")
+    accuracy_notes(case, dt)
+
+
+def _check_trajectory(case, interval: float) -> None:
+    rows = len(case.bodies) * (case.duration / interval + 2)
+    if rows > MAX_TRAJECTORY_ROWS:
+        given = "" if case.output_interval is not None else " (the default, duration/1000)"
+        raise CaseError(case.path, "output_interval",
+                        f"the trajectory would hold {rows:.3g} rows ({len(case.bodies)} bodies × "
+                        f"{case.duration:g} s / {interval:.3g} s{given}), above {MAX_TRAJECTORY_ROWS:.0e} "
+                        f"(about {MAX_TRAJECTORY_ROWS * 150 / 1e9:.0f} GB of CSV): "
+                        "set a larger output_interval")
+
+
+def expected_error(case, dt: float) -> float:
+    """Largest relative error of the first-impact restitution of the stiffest contact at ``dt``, over
+    the phase at which the contact starts within a step (:func:`edem.timestep.verlet_restitution`)."""
+    zeta, e = worst_damping_ratio(case), case.contact.restitution
+    phases = np.linspace(0.0, 1.0, 8, endpoint=False)
+    return max(abs(verlet_restitution(zeta, omega_max(case) * dt, p) / e - 1.0) for p in phases)
+
+
+def accuracy_notes(case, dt: float) -> None:
+    """Notes on stderr: a dt above the accuracy limit (with the error to expect), a sampling below dt."""
+    limit = accuracy_limit(case)
+    if dt > limit * (1.0 + 1e-9):
+        note(f"dt = {dt:.3g} s is above the accuracy limit {limit:.3g} s "
+             f"(T_c/{10 * damping_factor(case):.3g}): expect the first impact's restitution up to "
+             f"{expected_error(case, dt):.0%} off {case.contact.restitution:g} "
+             f"(at the limit: {expected_error(case, limit):.1%})")
+    if case.sample_interval < dt:
+        note(f"output_interval = {case.sample_interval:.3g} s is below dt = {dt:.3g} s: sampling every step")
+
+
+def energy_scale(case, kinetic: float, mass: np.ndarray) -> float:
+    """Energy against which growth is judged: kinetic energy plus Σ m|g|·size (J per metre)."""
+    g = math.hypot(*case.gravity)
+    sizes = np.array([b.shape.bounding_radius for b in case.bodies])
+    return kinetic + float(np.sum(mass * g * sizes)) + 1e-300
+
+
+class Progress:
+    """A progress line on stderr after :data:`PROGRESS_FIRST` s, then every :data:`PROGRESS_EVERY` s."""
+
+    def __init__(self, steps: int, bodies: int, dt: float):
+        self.steps, self.bodies, self.dt = steps, bodies, dt
+        self.start = time.monotonic()
+        self.next = self.start + PROGRESS_FIRST
+
+    def update(self, step: int) -> None:
+        now = time.monotonic()
+        if now < self.next:
+            return
+        self.next = now + PROGRESS_EVERY
+        rate = step / max(now - self.start, 1e-9)
+        eta = (self.steps - step) / max(rate, 1e-300)
+        print(f"edem: t = {step * self.dt:.4g} of {self.steps * self.dt:.4g} s ({step / self.steps:.0%}), "
+              f"{rate:.3g} steps/s, {rate * self.bodies:.3g} body-steps/s, ETA {eta:.0f} s",
+              file=sys.stderr, flush=True)
+
+
+class Watch:
+    """The checks of one core run (both paths) and its progress line."""
+
+    def __init__(self, case, state, dt: float, steps: int):
+        self.dt = dt
+        self.dt_source = "the case's dt" if case.dt is not None else "the default dt"
+        self.half = np.minimum(state.a, state.b)
+        self.reach = np.array([b.shape.bounding_radius for b in case.bodies])
+        self.progress = Progress(steps, state.n, dt)
+        self.start_energy = self.scale = math.nan
+
+    def begin(self, state, energy: float, kinetic: float, case) -> None:
+        """Remember the start state's energy (after :meth:`check_motion` and its forces)."""
+        self.start_energy, self.scale = energy, energy_scale(case, kinetic, state.mass)
+        if not (math.isfinite(energy) and math.isfinite(self.scale)):
+            raise SimulationBlowUp(f"the start state's energy overflows ({energy:.3g} J/m): speeds or sizes "
+                                   "beyond what double precision can hold")
+
+    def check_motion(self, state, t: float) -> None:
+        """Non-finite numbers, or a body whose point moves more than CROSSING_LIMIT of its size per step."""
+        if not (np.all(np.isfinite(state.pos)) and np.all(np.isfinite(state.vel))
+                and np.all(np.isfinite(state.omega))):
+            raise SimulationBlowUp(f"t = {t:.6g} s: non-finite positions or velocities (the run blew up at "
+                                   f"{self.dt_source} {self.dt:.3g} s)")
+        travel = (np.hypot(state.vel[:, 0], state.vel[:, 1]) + np.abs(state.omega) * self.reach) * self.dt
+        ratio = travel / self.half
+        k = int(np.argmax(ratio))
+        if ratio[k] > CROSSING_LIMIT:
+            raise SimulationBlowUp(
+                f"t = {t:.6g} s: body {k} moves {travel[k]:.3g} m per step of {self.dt_source} "
+                f"{self.dt:.3g} s, {ratio[k]:.3g} of its smaller half-size {self.half[k]:.3g} m "
+                f"(limit {CROSSING_LIMIT}): it would pass through what it meets; use dt < "
+                f"{CROSSING_LIMIT * self.dt / ratio[k]:.3g} s")
+
+    def check(self, state, t: float, energy: float, bodies: np.ndarray, others: np.ndarray,
+              depths: np.ndarray, step: int) -> None:
+        """Every check, on the contacts (body, other body or −1 for a wall, depth) of the current step."""
+        self.check_motion(state, t)
+        if not math.isfinite(energy):
+            raise SimulationBlowUp(f"t = {t:.6g} s: the mechanical energy is {energy} (overflow)")
+        if energy - self.start_energy > ENERGY_GROWTH_LIMIT * self.scale:
+            raise SimulationBlowUp(
+                f"t = {t:.6g} s: mechanical energy grew by {energy - self.start_energy:.3g} J/m "
+                f"(> {ENERGY_GROWTH_LIMIT:.0%} of the energy scale {self.scale:.3g} J/m) without a source; "
+                f"{self.dt_source} {self.dt:.3g} s is too large for the contact stiffness")
+        if len(depths):
+            size = np.minimum(self.half[bodies], np.where(others >= 0, self.half[others], np.inf))
+            ratio = depths / size
+            m = int(np.argmax(ratio))
+            if ratio[m] > OVERLAP_LIMIT:
+                other = f"body {others[m]}" if others[m] >= 0 else "a wall"
+                raise SimulationBlowUp(
+                    f"t = {t:.6g} s: body {bodies[m]} overlaps {other} by {depths[m]:.3g} m, "
+                    f"{ratio[m]:.3g} of the smaller half-size (limit {OVERLAP_LIMIT}): the contact is too "
+                    "soft for the load (raise contact.stiffness) or the bodies met too fast")
+        self.progress.update(step)

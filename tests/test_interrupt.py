@@ -1,0 +1,136 @@
+"""Ctrl-C and kill: `edem run`, `edem bench` and `edem validate` stop within 2 s with exit status 130 and
+one line, leave the previous output byte-identical and no temporary folder, and leave no process behind,
+also when the parent is killed with SIGKILL (issue 9, item 5)."""
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from .conftest import ROOT
+
+EDEM = str(Path(sys.executable).with_name("edem"))
+LONG = (ROOT / "validation" / "cases" / "collide_headon.toml").read_text().replace(
+    "duration = 0.04", "duration = 1000.0").replace("output_interval = 1.0e-5", "output_interval = 1.0")
+
+
+def group(pgid: int) -> list[tuple[int, str]]:
+    """The live (not zombie) processes of process group ``pgid``: (pid, command line)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        state, _ppid, pgrp = stat.rsplit(")", 1)[1].split()[:3]
+        if int(pgrp) == pgid and state != "Z":
+            found.append((int(entry.name), cmdline))
+    return found
+
+
+def wait_for(predicate, timeout: float) -> float | None:
+    """Seconds until ``predicate()`` holds, or None after ``timeout``."""
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        if predicate():
+            return time.monotonic() - start
+        time.sleep(0.05)
+    return None
+
+
+def start(argv, tmp_path):
+    """``edem ARGV`` in its own session (process group) with its own temporary directory."""
+    env = dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir(exist_ok=True)
+    return subprocess.Popen([EDEM, *argv], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def interrupt(proc, sig=signal.SIGINT) -> tuple[float, str]:
+    """Send ``sig`` to the process group (Ctrl-C reaches every process of the terminal's group); the seconds
+    until the parent exits, and its stderr."""
+    sent = time.monotonic()
+    os.killpg(proc.pid, sig)
+    _, err = proc.communicate(timeout=30)
+    return time.monotonic() - sent, err
+
+
+def tree(folder: Path) -> dict:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def yade_running(proc) -> bool:
+    return any("yade_worker.py" in cmd for _, cmd in group(proc.pid))
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "long.toml", "--out", "out"],
+    ["run", "long.toml", "--engine", "yade-circle", "--out", "out"],
+    ["bench", "--sizes", "200", "--steps", "10000000", "--engines", "edem-ellipse", "--out", "out"],
+], ids=["run-edem", "run-yade", "bench"])
+def test_ctrl_c_stops_a_long_run(argv, tmp_path):
+    (tmp_path / "long.toml").write_text(LONG)
+    proc = start(argv, tmp_path)
+    time.sleep(3.0)   # into the time loop (the kernels are compiled and cached by then)
+    children = group(proc.pid)
+    seconds, err = interrupt(proc)
+    print(f"{argv}: processes {[cmd[:80] for _, cmd in children]}; exit {proc.returncode} {seconds:.2f} s "
+          f"after SIGINT; stderr: {err!r}")
+    assert proc.returncode == 130 and seconds < 2.0
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("edem: interrupted")
+    assert [line for line in err.splitlines() if "interrupted" in line] == [err.strip().splitlines()[-1]]
+    assert wait_for(lambda: not group(proc.pid), 2.0) is not None, group(proc.pid)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.toml", "tmp"]   # no out, no .out.tmp-*
+    assert list((tmp_path / "tmp").iterdir()) == []
+
+
+def test_validate_killed_leaves_the_report_and_no_process(tmp_path):
+    """SIGINT, then SIGKILL, of `edem validate --quick --workers 2` while its pool runs YADE."""
+    rep = tmp_path / "rep"
+    shutil.copytree(ROOT / "reports", rep, symlinks=True)
+    before = tree(rep)
+    argv = ["validate", "--quick", "--out", str(rep), "--workers", "2"]
+
+    proc = start(argv, tmp_path)
+    ready = wait_for(lambda: yade_running(proc), 60)
+    seconds, err = interrupt(proc)
+    gone = wait_for(lambda: not group(proc.pid), 5.0)
+    print(f"SIGINT: YADE up after {ready} s; exit {proc.returncode} {seconds:.2f} s after SIGINT, its "
+          f"processes gone {gone} s after that; stderr: {err!r}")
+    assert ready is not None
+    assert proc.returncode == 130 and seconds < 2.0
+    assert "Traceback" not in err and err.strip().splitlines() == [
+        "edem: interrupted: stopped, the previous output is left as it was"]
+    assert gone is not None, group(proc.pid)
+    assert tree(rep) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep", "tmp"]
+    assert list((tmp_path / "tmp").iterdir()) == []
+
+    proc = start(argv, tmp_path)
+    ready = wait_for(lambda: yade_running(proc), 60)
+    children = group(proc.pid)
+    proc.kill()   # the parent alone: its children must notice
+    proc.communicate(timeout=30)
+    gone = wait_for(lambda: not group(proc.pid), 5.0)
+    print(f"SIGKILL: YADE up after {ready} s; processes {[pid for pid, _ in children]}; all gone {gone} s "
+          f"after the parent; left behind: {group(proc.pid)}")
+    assert ready is not None and len(children) >= 4   # edem, its two workers, YADE
+    assert gone is not None
+    assert tree(rep) == before
+    print(f"temporary folders left by SIGKILL: {os.listdir(tmp_path / 'tmp')}")
+    stale = tmp_path / "tmp" / f"edem-yade-{proc.pid}-killed"   # as a SIGKILLed `edem run` leaves it
+    stale.mkdir()
+
+    proc = start(["run", "nothing.toml"], tmp_path)   # the next start (a bad input, exit 2) cleans up
+    proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep", "tmp"]
+    assert list((tmp_path / "tmp").iterdir()) == []

@@ -1,0 +1,226 @@
+"""Nothing edem did not write is deleted or replaced, --out is checked before any run, a case name cannot
+lead the output elsewhere, bad paths and engine specs are messages with exit status 2, and stale temporary
+folders of dead runs are removed on the next start (issue 9, items 1, 5 and 6)."""
+
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+
+import pytest
+
+from edem import engines
+from edem.cli import main as edem
+from edem.errors import EdemError
+from edem.safety import MARKER, check_out, write_marker
+from validation import report
+
+from .conftest import ROOT
+from .test_case_errors import GOOD
+
+CASE = GOOD.replace('name = "good"', 'name = "{name}"')
+"""A one-circle case (tests/test_case_errors.py), its name to fill in."""
+
+
+def case_file(folder, name="tiny"):
+    path = folder / f"{name.strip('/.') or 'case'}.toml".replace("/", "_")
+    path.write_text(CASE.format(name=name))
+    return path
+
+
+def tree(folder):
+    """Every file below ``folder`` with its bytes."""
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def user_folder(path):
+    (path / "data").mkdir(parents=True)
+    (path / "thesis.tex").write_text("\\chapter{Years of work}\n")
+    (path / "data" / "run1.csv").write_text("1,2,3\n")
+    return tree(path)
+
+
+def no_simulation(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("a run started before --out was checked")
+
+    monkeypatch.setattr(engines, "run_engine", refuse)
+
+
+def dead_pid():
+    proc = subprocess.Popen(["true"])
+    proc.wait()
+    return proc.pid
+
+
+def test_run_refuses_a_folder_edem_did_not_write(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "mine"
+    before = user_folder(out)
+    no_simulation(monkeypatch)
+    assert edem(["run", str(case_file(tmp_path)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    print(err)
+    assert f"--out: {out} holds data/run1.csv, which edem did not write" in err and "--force" in err
+    assert tree(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "tiny.toml"]   # no temporary folder
+
+
+def test_force_moves_the_folder_aside_and_never_deletes(tmp_path, capsys):
+    out = tmp_path / "mine"
+    before = user_folder(out)
+    assert edem(["run", str(case_file(tmp_path)), "--out", str(out), "--force"]) == 0
+    err = capsys.readouterr().err
+    print(err)
+    moved = [p for p in tmp_path.iterdir() if p.name.startswith("mine.edem-moved-")]
+    assert len(moved) == 1 and tree(moved[0]) == before
+    assert f"moved it aside to {moved[0]}" in err
+    manifest = json.loads((out / MARKER).read_text())
+    assert manifest["kind"] == "run" and manifest["case"] == "tiny" and manifest["engine"] == "edem"
+    assert manifest["files"] == ["energy.csv", "summary.json", "trajectory.csv"]
+
+
+def test_own_empty_and_unmarked_run_outputs_are_replaced(tmp_path):
+    case = str(case_file(tmp_path))
+    (tmp_path / "empty").mkdir()
+    assert edem(["run", case, "--out", str(tmp_path / "empty")]) == 0
+    assert edem(["run", case, "--out", str(tmp_path / "empty")]) == 0   # its own output, marked
+    legacy = tmp_path / "legacy"   # an edem run output from before the manifest
+    shutil.copytree(tmp_path / "empty", legacy)
+    (legacy / MARKER).unlink()
+    assert edem(["run", case, "--out", str(legacy)]) == 0
+    assert (legacy / MARKER).is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty", "legacy", "tiny.toml"]
+
+
+def test_a_file_added_to_an_output_folder_is_kept(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("{}")
+    write_marker(out, "run")
+    check_out(out, "run")
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(EdemError, match="holds notes.txt, which edem did not write"):
+        check_out(out, "run")
+    (out / "notes.txt").unlink()
+    with pytest.raises(EdemError, match="holds the output of edem run, not of edem validate"):
+        check_out(out, "validate", known=report.KNOWN)
+
+
+@pytest.mark.parametrize("name", ["../../escape", "/abs/folder", "..", "two words", "a/b"])
+def test_case_name_cannot_lead_the_output_out_of_its_root(name, tmp_path, capsys, monkeypatch):
+    work = tmp_path / "deep" / "work"
+    work.mkdir(parents=True)
+    monkeypatch.chdir(work)
+    path = case_file(tmp_path, name)
+    no_simulation(monkeypatch)
+    assert edem(["run", str(path)]) == 2
+    err = capsys.readouterr().err
+    print(err)
+    assert f"{path}: name: {name!r} cannot name the output folder" in err
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == \
+        sorted(["deep", "deep/work", path.name])
+
+
+def test_out_that_is_a_file_or_below_a_file_is_refused_before_the_run(tmp_path, capsys, monkeypatch):
+    no_simulation(monkeypatch)
+    afile = tmp_path / "results.txt"
+    afile.write_text("mine")
+    case = str(case_file(tmp_path))
+    assert edem(["run", case, "--out", str(afile)]) == 2
+    assert f"--out: {afile} is a file, not a folder" in capsys.readouterr().err
+    assert edem(["run", case, "--out", str(afile / "sub" / "out")]) == 2
+    assert f"--out: {afile / 'sub' / 'out'}: {afile} is a file, not a folder" in capsys.readouterr().err
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path)
+    assert edem(["run", case, "--out", str(link)]) == 2
+    assert f"--out: {link} is a symbolic link" in capsys.readouterr().err
+    assert afile.read_text() == "mine" and link.is_symlink()
+    monkeypatch.chdir(tmp_path)
+    for here in (".", "..", "/", "sub/.."):
+        assert edem(["run", case, "--out", here, "--force"]) == 2, here
+        assert f"--out: {here} is the working folder, one above it or the root" in capsys.readouterr().err
+
+
+def legacy_report(folder):
+    """A report as an edem without manifests wrote it (the files ``edem validate`` writes)."""
+    (folder / "plots").mkdir(parents=True)
+    (folder / "bench").mkdir()
+    for name in ("index.md", "index.html", "results.csv", "claims.csv", "convergence.csv", "plots/a.png",
+                 "bench/bench.json"):
+        (folder / name).write_text(name)
+
+
+def test_validate_refuses_a_report_folder_with_a_foreign_file(tmp_path, capsys, monkeypatch):
+    import validation.command
+
+    def no_jobs(*args, **kwargs):
+        raise AssertionError("jobs started before --out was checked")
+
+    monkeypatch.setattr(validation.command, "run_jobs", no_jobs)
+    rep = tmp_path / "rep"
+    legacy_report(rep)
+    (rep / "thesis.tex").write_text("mine")
+    before = tree(rep)
+    argv = ["validate", "--cases", "collide_headon", "--engines", "edem", "--workers", "1", "--out", str(rep)]
+    assert edem(argv) == 2
+    assert f"--out: {rep} holds thesis.tex, which edem did not write" in capsys.readouterr().err
+    assert tree(rep) == before
+    assert edem(["bench", "--sizes", "200", "--out", str(rep)]) == 2   # edem bench checks it too
+    assert f"--out: {rep} holds bench/bench.json, which edem did not write" in capsys.readouterr().err
+    assert tree(rep) == before
+
+
+def test_validate_replaces_its_unmarked_report_and_marks_it(tmp_path, capsys):
+    check_out(ROOT / "reports", "validate", known=report.KNOWN)   # the committed report may be replaced
+    rep = tmp_path / "rep"
+    legacy_report(rep)
+    argv = ["validate", "--cases", "collide_headon", "--engines", "edem,analytic", "--workers", "1"]
+    assert edem([*argv, "--out", str(rep)]) == 0
+    manifest = json.loads((rep / MARKER).read_text())
+    print(capsys.readouterr().out, manifest)
+    assert manifest["kind"] == "validate" and "index.md" in manifest["files"]
+    assert (rep / "bench" / "bench.json").read_text() == "bench/bench.json"   # carried over
+    assert not (rep / "plots" / "a.png").exists()   # the old report's plot, replaced with the report
+
+
+@pytest.mark.parametrize("spec", ["pymunk:²", "pymunk:0", "pymunk:1", ":-1", ":abc", "pymunk:-3",
+                                  "yade-clump:1", "yade-clump:2", "edem:4", "nope"])
+def test_bad_engine_spec_names_the_option(spec, tmp_path, capsys):
+    assert edem(["run", str(case_file(tmp_path)), "--engine", spec, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    print(err)
+    assert err.startswith("edem: error: --engine: ") and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_bad_case_paths_are_named(tmp_path, capsys):
+    (tmp_path / "loop1").symlink_to(tmp_path / "loop2")
+    (tmp_path / "loop2").symlink_to(tmp_path / "loop1")
+    latin1 = tmp_path / "latin1.toml"
+    latin1.write_bytes(CASE.format(name="café").encode("latin-1"))
+    cases = {"": "'': file: empty path", str(tmp_path): f"{tmp_path}: file: is a folder",
+             str(tmp_path / "loop1"): f"{tmp_path / 'loop1'}: file: cannot be read: Too many levels",
+             str(tmp_path / "none.toml"): f"{tmp_path / 'none.toml'}: file: not found",
+             str(latin1): f"{latin1}: file: not UTF-8 text"}
+    for path, words in cases.items():
+        assert edem(["run", path, "--out", str(tmp_path / "o")]) == 2, path
+        err = capsys.readouterr().err
+        print(err)
+        assert words in err and err.count("\n") == 1
+
+
+def test_the_next_start_removes_stale_temporary_folders_of_dead_runs(tmp_path, monkeypatch):
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    dead, alive = dead_pid(), os.getpid()
+    stale = [tmp_path / "tmp" / f"edem-yade-{dead}-x1", tmp_path / "tmp" / f"edem-bench-{dead}-x2",
+             tmp_path / f".out.tmp-{dead}-x3", tmp_path / f".out.old-{dead}-x4"]
+    kept = [tmp_path / "tmp" / f"edem-yade-{alive}-y1", tmp_path / f".out.tmp-{alive}-y2",
+            tmp_path / "tmp" / "edem-yade-notapid", tmp_path / ".other.tmp-1-z"]
+    for folder in stale + kept:
+        folder.mkdir()
+        (folder / "case.json").write_text("{}")
+    assert edem(["run", str(case_file(tmp_path)), "--out", str(tmp_path / "out")]) == 0
+    assert [p for p in stale if p.exists()] == []
+    assert [p for p in kept if not p.exists()] == []
