@@ -1,5 +1,9 @@
 """The ``edem`` command: ``run`` one case in one engine, ``validate`` the core, ``bench`` its speed.
 
+``run`` is the core's; every other subcommand comes from an entry point of the group ``edem.commands``, a
+function that adds its subparser (with ``func`` set) to the subparsers it is given: ``validate`` and
+``bench`` from this project's ``edem_validation`` package.
+
 Exit status: 0 success; 1 a check failed, a run blew up or an engine failed; 2 bad input (case file,
 option, an --out edem may not replace); 3 a reference engine is missing; 4 an engine refused the case
 (outside what it models); 130 interrupted (Ctrl-C), with the previous output left as it was.
@@ -9,12 +13,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+from importlib.metadata import entry_points
 from pathlib import Path
 
+from .engines import names
 from .errors import CaseError, EdemError, EngineMissing, EngineRefusal
 from .safety import EXIT_INTERRUPTED, remove_stale_temp
 
 EXIT_FAIL, EXIT_INPUT, EXIT_MISSING, EXIT_REFUSED = 1, 2, 3, 4
+COMMANDS = "edem.commands"
 
 
 def _run(args) -> int:
@@ -48,16 +55,22 @@ def _run(args) -> int:
     return 0
 
 
-def _validate(args) -> int:
-    from validation.command import main as validate_main
+def add_force_argument(p) -> None:
+    p.add_argument("--force", action="store_true",
+                   help="move an --out that edem did not write aside (to OUT.edem-moved-TIME) instead of "
+                        "refusing it; nothing is deleted")
 
-    return validate_main(args)
 
-
-def _bench(args) -> int:
-    from validation.bench import main as bench_main
-
-    return bench_main(args)
+def _add_commands(sub) -> None:
+    """The subcommands of the ``edem.commands`` entry points; one that does not load is a warning naming it
+    (``edem run`` still works)."""
+    for ep in entry_points(group=COMMANDS):
+        try:
+            ep.load()(sub)
+        except Exception as exc:  # noqa: BLE001 - a broken plug-in is a message naming it, not a traceback
+            dist = f" of {ep.dist.name}" if ep.dist is not None else ""
+            print(f"edem: warning: command {ep.name!r} (entry point {ep.value}{dist}) does not load: "
+                  f"{type(exc).__name__}: {exc}", file=sys.stderr)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -65,24 +78,14 @@ def parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run one case in one engine; writes trajectory.csv and summary.json")
     r.add_argument("case", help="case file (TOML)")
-    r.add_argument(
-        "--engine",
-        default="edem",
-        help="edem | edem-reference | pymunk[:N] | yade-circle | yade-clump[:n] | analytic (default: edem)",
-    )
+    r.add_argument("--engine", default="edem",
+                   help="NAME or NAME:N, a registered engine: " + " | ".join(names()) + " (default: edem)")
     r.add_argument("--out", help="output folder (default: out/CASE/ENGINE)")
     r.add_argument("--max-body-steps", type=float, metavar="N",
                    help="refuse a run estimated above N body-steps (default: $EDEM_MAX_BODY_STEPS or 1e10)")
-    from validation.options import add_bench_arguments, add_force_argument, add_validate_arguments
-
     add_force_argument(r)
     r.set_defaults(func=_run)
-    v = sub.add_parser("validate", help="run the validation cases in every engine and write the report")
-    add_validate_arguments(v)
-    v.set_defaults(func=_validate)
-    b = sub.add_parser("bench", help="throughput of the core against YADE and pymunk on a settling scene")
-    add_bench_arguments(b)
-    b.set_defaults(func=_bench)
+    _add_commands(sub)
     return p
 
 

@@ -33,8 +33,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .jit import inline, kernel
+
 DEFAULT_TOL = 1e-10
-"""Default relative tolerance under which ``D``, ``D0``, ``g² − ac``, ``f² − bc`` count as zero."""
+"""Relative tolerance under which ``D``, ``D0``, ``g² − ac``, ``f² − bc`` count as zero (the seed's test uses
+it too, through :func:`line_pair_type`)."""
+INTERSECTING, POINT, PARALLEL, DOUBLE, NO_POINTS = range(5)
+"""Codes of the cells of Table 1's row D = 0, as :func:`line_pair_type` returns them."""
 
 
 @dataclass(frozen=True)
@@ -88,11 +93,43 @@ class ConicType(enum.Enum):
     NO_REAL_POINTS = "no real points (two imaginary parallel lines)"
 
 
-def _sign(value: float, magnitude: float, tol: float) -> int:
+@inline
+def _sign(value, magnitude, tol):
     """Sign of ``value``, or 0 when ``|value| <= tol * magnitude``."""
     if abs(value) <= tol * magnitude:
         return 0
     return 1 if value > 0.0 else -1
+
+
+@inline
+def _line_pair_type(a, h, b, g, f, c, tol, size):
+    """Table 1's row D = 0 (the degenerate conics, the pencil's members at the roots of eq. 10): one of
+    INTERSECTING (``D0 < 0``), POINT (``D0 > 0``: two imaginary lines meeting in a real point) and, for
+    ``D0 = 0``, PARALLEL (``g² − ac`` or ``f² − bc`` positive), DOUBLE (both zero) or NO_POINTS (negative).
+
+    The three quantities are minus the adjugate's diagonal (``D0 = ab − h²``, ``g² − ac``, ``f² − bc``), each
+    zero when at most ``tol`` times the sum of the absolute values of its two terms plus ``size²``
+    (:func:`classify` passes 0; the seed's test the member's largest coefficient, since a coefficient that
+    cancels to rounding noise in ``f_i + λ f_j``, e.g. ``a ≈ 10⁻¹⁵`` of a parallel pair, makes its own
+    terms no measure of zero)."""
+    floor = size * size
+    d0 = _sign(a * b - h * h, abs(a * b) + h * h + floor, tol)
+    if d0 < 0:
+        return INTERSECTING
+    if d0 > 0:
+        return POINT
+    s1 = _sign(g * g - a * c, g * g + abs(a * c) + floor, tol)
+    s2 = _sign(f * f - b * c, f * f + abs(b * c) + floor, tol)
+    if s1 > 0 or s2 > 0:
+        return PARALLEL
+    if s1 == 0 and s2 == 0:
+        return DOUBLE
+    return NO_POINTS
+
+
+line_pair_type = kernel(_line_pair_type.py_func)
+_LINE_PAIR_TYPES = (ConicType.INTERSECTING_LINES, ConicType.POINT_ELLIPSE, ConicType.PARALLEL_LINES,
+                    ConicType.DOUBLE_LINE, ConicType.NO_REAL_POINTS)
 
 
 def classify(conic: Conic, tol: float = DEFAULT_TOL) -> ConicType:
@@ -115,21 +152,11 @@ def classify(conic: Conic, tol: float = DEFAULT_TOL) -> ConicType:
         raise ValueError("the zero equation is not a conic")
     d_terms = (abs(a * b * c) + 2.0 * abs(h * f * g) + abs(a * f * f) + abs(b * g * g) + abs(c * h * h))
     d_sign = _sign(conic.D, d_terms, tol)
+    if d_sign == 0:
+        return _LINE_PAIR_TYPES[line_pair_type(a, h, b, g, f, c, tol, 0.0)]
     d0_sign = _sign(conic.D0, abs(a * b) + h * h, tol)
-    if d_sign != 0:
-        if d0_sign > 0:
-            return ConicType.REAL_ELLIPSE if conic.sigma * d_sign < 0 else ConicType.IMAGINARY_ELLIPSE
-        if d0_sign == 0:
-            return ConicType.PARABOLA
-        return ConicType.HYPERBOLA
-    if d0_sign < 0:
-        return ConicType.INTERSECTING_LINES
     if d0_sign > 0:
-        return ConicType.POINT_ELLIPSE
-    s1 = _sign(g * g - a * c, g * g + abs(a * c), tol)
-    s2 = _sign(f * f - b * c, f * f + abs(b * c), tol)
-    if s1 > 0 or s2 > 0:
-        return ConicType.PARALLEL_LINES
-    if s1 == 0 and s2 == 0:
-        return ConicType.DOUBLE_LINE
-    return ConicType.NO_REAL_POINTS
+        return ConicType.REAL_ELLIPSE if conic.sigma * d_sign < 0 else ConicType.IMAGINARY_ELLIPSE
+    if d0_sign == 0:
+        return ConicType.PARABOLA
+    return ConicType.HYPERBOLA

@@ -1,53 +1,127 @@
-"""The engines behind ``--engine``: the core and the reference adapters, by one spec string each.
+"""The engines behind ``--engine``: every entry point of the group ``edem.engines``, by one spec string each.
 
-``edem`` is the core's compiled kernels, ``edem-reference`` its straightforward per-pair Python loop (the
-reference the kernels are tested against). A spec is ``NAME`` or ``NAME:N`` (a resolution: the polygon's
-vertex count for pymunk, the clump's sphere count for YADE). Every engine is a function
-``run(case, resolution) -> RunResult`` that raises ``EngineMissing``, ``EngineRefusal`` or
-``EngineFailure`` (from :mod:`edem.errors`) instead of crashing.
+An entry point names an :class:`Engine`: its run function and what the budget and ``--engine`` need to know
+of it. This project registers the core's two (:data:`EDEM`, its compiled kernels; :data:`EDEM_REFERENCE`,
+its straightforward per-pair Python loop, the reference the kernels are tested against) and, from its
+``edem_reference`` package, pymunk, the YADE engines and the closed forms; another installed
+package adds its own the same way (``[project.entry-points."edem.engines"]`` in its pyproject), and
+``edem run`` and ``edem validate`` run it. Only the entry point a spec names is loaded.
+
+A spec is ``NAME`` or ``NAME:N`` (a resolution: the polygon's vertex count for pymunk, the clump's sphere
+count for YADE). An engine's run function is ``run(case) -> RunResult``, or ``run(case, resolution)`` when
+it takes a resolution; it raises ``EngineMissing``, ``EngineRefusal`` or ``EngineFailure`` (from
+:mod:`edem.errors`) instead of crashing.
 """
 
 from __future__ import annotations
 
-import importlib
+import functools
 import re
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from importlib import import_module
+from importlib.metadata import EntryPoint, entry_points
 
 from .errors import EdemError
 
-# name: (module, function, default resolution or None when the engine takes none)
-ENGINES = {
-    "edem": ("edem.fast", "run_fast", None),
-    "edem-reference": ("edem.simulate", "run", None),
-    "pymunk": ("reference.pymunk_engine", "run", 64),
-    "yade-circle": ("reference.yade_engine", "run_circle", None),
-    "yade-clump": ("reference.yade_engine", "run_clump", 9),
-    "yade-levelset": ("reference.yade_levelset", "run", 40),
-    "analytic": ("reference.analytic", "run", None),
-}
-MIN_RESOLUTION = {
-    "pymunk": (3, "an ellipse as a polygon needs 3 or more vertices"),
-    "yade-clump": (3, "fewer than 3 spheres do not span an ellipse's length and width (1 sphere is a circle, "
-                      "2 a dumbbell without its middle)"),
-    "yade-levelset": (4, "below 4 grid steps per semi-minor axis the grid, 2 steps past the body, no longer "
-                         "resolves an ellipse (n = 5 is already 0.12 v0 off n = 80 on a first impact)"),
-}
-"""The smallest resolution an engine models an ellipse with, and why (every other engine: 1)."""
+GROUP = "edem.engines"
+
+
+@dataclass(frozen=True)
+class Engine:
+    """What an ``edem.engines`` entry point names."""
+
+    run: Callable | str
+    """``run(case)``, or ``run(case, resolution)`` when the engine takes a resolution; or its name,
+    ``"module:function"``, looked up when the engine runs (so its module loads only then, and a test's
+    monkeypatch of the function takes effect)."""
+    default_resolution: int | None = None
+    """The resolution a spec without ``:N`` gets; None when the engine takes none."""
+    min_resolution: int = 1
+    min_reason: str = ""
+    """Why a resolution below :attr:`min_resolution` does not model an ellipse."""
+    max_resolution: int | None = None
+    max_reason: str = ""
+    ellipse_elements: bool = False
+    """The budget counts each ellipse as ``resolution`` bodies (polygon vertices, clump spheres)."""
+    steps: bool = True
+    """False for closed forms: no time steps, so no step budget (the trajectory's size is still checked)."""
+    name: str = ""
+    """The entry point's name, filled in by :func:`load`."""
+
+    def function(self) -> Callable:
+        if callable(self.run):
+            return self.run
+        module, _, attr = self.run.partition(":")
+        return getattr(import_module(module), attr)
+
+
+EDEM = Engine("edem.fast:run_fast")
+EDEM_REFERENCE = Engine("edem.simulate:run")
+
+
+@functools.cache
+def _registry() -> dict[str, list[EntryPoint]]:
+    out: dict[str, list[EntryPoint]] = {}
+    for ep in entry_points(group=GROUP):
+        out.setdefault(ep.name, []).append(ep)
+    return out
+
+
+def names() -> list[str]:
+    """The registered engines' names."""
+    return sorted(_registry())
+
+
+def package(name: str) -> str | None:
+    """The distribution that registers the engine ``name`` (``edem`` for this project's seven)."""
+    load(name)  # an unknown or broken engine: its EdemError
+    dist = _registry()[name][0].dist
+    return dist.name if dist is not None else None
+
+
+def _origin(ep: EntryPoint) -> str:
+    dist = ep.dist
+    source = f" of {dist.name} {dist.version}" if dist is not None else ""
+    return f"entry point {ep.name} = {ep.value}{source}"
+
+
+@functools.cache
+def load(name: str) -> Engine:
+    """The engine registered as ``name``; EdemError listing the registered engines when there is none, and
+    naming the entry point when it does not load or names no :class:`Engine`."""
+    found = _registry().get(name, [])
+    if not found:
+        raise EdemError(f"--engine: unknown engine {name!r} (registered: {', '.join(names())})")
+    if len(found) > 1:
+        raise EdemError(f"engine {name!r} is registered twice: {'; '.join(map(_origin, found))}")
+    ep = found[0]
+    try:
+        engine = ep.load()
+    except Exception as exc:  # noqa: BLE001 - a broken plug-in is a message naming it, not a traceback
+        raise EdemError(f"engine {name!r} does not load ({_origin(ep)}): "
+                        f"{type(exc).__name__}: {exc}") from None
+    if not isinstance(engine, Engine):
+        raise EdemError(f"engine {name!r} ({_origin(ep)}) is a {type(engine).__name__}, not an "
+                        "edem.engines.Engine")
+    return replace(engine, name=name)
 
 
 def parse_engine(spec: str) -> tuple[str, int | None]:
     """Split ``NAME[:N]`` into the engine's name and its resolution (the default if none is given)."""
     name, _, res = spec.strip().partition(":")
-    if name not in ENGINES:
-        raise EdemError(f"--engine: unknown engine {name!r} (known: {', '.join(ENGINES)})")
-    default = ENGINES[name][2]
+    engine = load(name)
     if not res:
-        return name, default
-    if default is None:
+        return name, engine.default_resolution
+    if engine.default_resolution is None:
         raise EdemError(f"--engine: {name} takes no resolution, got {spec!r}")
-    minimum, why = MIN_RESOLUTION.get(name, (1, ""))
+    minimum, why = engine.min_resolution, engine.min_reason
     if not re.fullmatch(r"[0-9]{1,9}", res) or int(res) < minimum:
         raise EdemError(f"--engine: the resolution in {spec!r} must be a positive integer (ASCII digits), at "
                         f"least {minimum}" + (f" ({name}: {why})" if why else ""))
+    if engine.max_resolution is not None and int(res) > engine.max_resolution:
+        raise EdemError(f"--engine: {spec!r} exceeds the largest resolution, {name}:{engine.max_resolution}"
+                        + (f" ({engine.max_reason})" if engine.max_reason else ""))
     return name, int(res)
 
 
@@ -61,9 +135,9 @@ def run_engine(spec: str, case, max_body_steps: float | None = None):
     from .guards import preflight
 
     name, res = parse_engine(spec)
-    preflight(case, name, res, max_body_steps)
-    module, func, _ = ENGINES[name]
-    runner = getattr(importlib.import_module(module), func)
-    result = runner(case) if res is None else runner(case, res)
+    engine = load(name)
+    preflight(case, engine, res, max_body_steps)
+    run = engine.function()
+    result = run(case) if res is None else run(case, res)
     result.engine = engine_label(name, res)
     return result

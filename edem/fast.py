@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from . import __version__, kernels
+from . import __version__, forces, kernels
 from .guards import Watch, run_dt, run_steps
 from .neighbors import VerletLists
 from .observables import kinetic_energy, potential_energy
@@ -40,17 +40,12 @@ class System:
         self.wall_normal = np.array([np.asarray(w.normal) / math.hypot(*w.normal) for w in case.walls],
                                     dtype=float).reshape(-1, 2)
         self.wall_mu = np.array([case.wall_friction(k) for k in range(len(case.walls))], dtype=float)
-        law = case.contact
-        par = np.zeros(9)
-        par[[kernels.P_K, kernels.P_KT, kernels.P_ZETA, kernels.P_MU, kernels.P_DT]] = (
-            law.stiffness, law.tangential_stiffness, damping_ratio(law.restitution), law.friction, dt)
-        par[kernels.P_GX], par[kernels.P_GY] = case.gravity
-        par[kernels.P_CONTACT_MASS] = 1.0 if law.damping_mass == "contact" else 0.0
         self.lists = VerletLists(self.radius, (self.wall_point, self.wall_normal), skin)
-        par[kernels.P_SKIN] = self.lists.skin
-        self.par, self.tol = par, kernels.tolerances()
+        self.par = forces.parameters(case.contact, damping_ratio(case.contact.restitution), dt, case.gravity,
+                                     self.lists.skin)
         self.force, self.torque = np.zeros((n, 2)), np.zeros(n)
         self.vel_prev, self.scratch, self.body = np.zeros((n, 3)), np.zeros((n, 2)), np.zeros((n, 6))
+        self.pred, self.history = np.zeros((n, 3)), np.zeros((n, 3))
         self.meta = np.zeros(kernels.META_SIZE, dtype=np.int64)
         self._allocate_contacts()
 
@@ -69,18 +64,22 @@ class System:
     def _arrays(self) -> tuple:
         s, li = self.state, self.lists
         return (s.pos, s.angle, s.vel, s.omega, s.code, s.a, s.b, s.mass, s.inertia, self.radius,
-                self.wall_point, self.wall_normal, self.wall_mu, self.par, self.tol, self.force, self.torque,
+                self.wall_point, self.wall_normal, self.wall_mu, self.par, self.force, self.torque,
                 li.ref, li.pair_start, li.pair_j, li.pair_kind, li.pair_memo, li.wall_start, li.wall_idx,
                 self.ckey, self.cxi, self.cdepth)
 
     def forces(self) -> None:
-        """Forces and torques of the current state into ``force``, ``torque`` (the contact list and its
-        springs advance as in a step); the neighbour lists are rebuilt first if some body moved too far."""
+        """Forces and torques of the current state (a run's start: the velocities are full-step ones, every
+        contact acts from now) into ``force``, ``torque``, and as the history of the first step (the contact
+        list and its springs advance as in a step); the neighbour lists are rebuilt first if some body moved
+        too far."""
         if self.lists.update(self.state.pos):
             self._allocate_contacts()
             self.meta[kernels.M_BUILDS] += 1
         arrays = self._arrays()
-        kernels.contact_forces(*arrays[:17], *arrays[18:], self.body, self.meta)
+        self.pred[:, :2], self.pred[:, 2] = self.state.vel, self.state.omega
+        kernels.contact_forces(*arrays[:16], *arrays[17:], self.body, self.pred, forces.PERSISTENT, self.meta)
+        self.history[:, :2], self.history[:, 2] = self.force, self.torque
 
     def advance(self, steps: int, record: bool = False) -> int:
         """Run up to ``steps`` steps; with ``record`` stop after a step whose contact partners changed
@@ -88,7 +87,7 @@ class System:
         done = 0
         while done < steps:
             done += kernels.advance(steps - done, record, *self._arrays(), self.events, self.vel_prev,
-                                    self.scratch, self.body, self.meta)
+                                    self.scratch, self.body, self.pred, self.history, self.meta)
             status = self.meta[kernels.M_STATUS]
             if status == kernels.GROW:
                 self.lists.grow(int(self.meta[kernels.M_NEED_PAIRS]), int(self.meta[kernels.M_NEED_WALLS]))
@@ -215,7 +214,7 @@ def run_fast(case, dt: float | None = None) -> RunResult:
         impacts=impacts.finish(), final=final_states(state.table()),
         parameters={"path": "kernels", "stiffness": case.contact.stiffness,
                     "tangential_stiffness": case.contact.tangential_stiffness,
-                    "damping_ratio": float(system.par[kernels.P_ZETA]),
+                    "damping_ratio": float(system.par[forces.P_ZETA]),
                     "damping_mass": case.contact.damping_mass,
                     "contact_time": contact_time(case), "stability_limit": stability_limit(case),
                     "integrator": "velocity Verlet (kick-drift-kick)", "skin": system.lists.skin,

@@ -1,14 +1,38 @@
-"""Contact force laws as small pure functions of one contact's kinematics.
+"""The contact force law, compiled: the one implementation both the kernels and the reference loop run.
 
-Normal: linear spring–dashpot F_n = max(0, k δ + c δ̇) (attraction clipped), with c = 2ζ√(k m) and ζ the
-damping ratio whose force-clipped restitution is the target e (:func:`edem.restitution.damping_ratio`).
-The mass m is the contact's effective normal mass including rotation (``damping_mass = "contact"``):
-m_n = 1/(1/m_i + 1/m_j + (r_i×n)²/I_i + (r_j×n)²/I_j), so the contact point rebounds with exactly e; or the
-translational reduced mass (``"translational"``), which at an off-centre contact over-damps the contact
-(a/b = 2, tilt 30°: e = 0.8 → 0.746, docs/theory.md).
+Normal: linear spring–dashpot F_n = max(0, k δ + w c δ̇) (attraction clipped), c = 2ζ√(k m), ζ the damping
+ratio whose force-clipped restitution is the target e (:func:`edem.restitution.damping_ratio`).
+
+Second order in dt (``verlet_restitution`` in :mod:`edem.timestep` is this scheme on one degree of
+freedom). Velocity Verlet computes the forces of step n+1 after the drift, when only the half-step
+velocities v_{n+½} are known; a dashpot on v_{n+½} is off by (dt/2)·a, an O(dt) force error every step, a
+first-order restitution. Here the dashpot uses the predicted full-step velocity
+v_{n+1} ≈ v_{n+½} + (dt/2)(2a_n − a_{n−1}) (each body's; ``predicted``, from the kernels' or the reference
+loop's force history), whose error is O(dt²): the force is then O(dt²) off and the local error O(dt³).
+The dashpot's force jumps from 0 to c·δ̇ where the contact starts, inside a step: the scheme applies the
+force of t_{n+1} over [t_{n+1} − dt/2, t_{n+1} + dt/2], while the true force acts from the start
+t_{n+1} − τ, an O(dt) impulse error that depends on the phase τ. So a contact's first step weights the
+dashpot by w = ½ + min(1, τ/dt), with τ = δ/δ̇ from the depth and the half-step approach rate (the drift's
+velocity): the window's share after the start, plus what the window of step n missed when τ > dt/2. Every
+other step has w = 1, and the contacts at a run's first force evaluation too (they act from t = 0). The
+spring's force starts continuously (a kink only) and the clipped end is continuous in force, so both
+leave O(dt²). Measured (``tests/test_timestep.py``): the dt family's fitted order of a damped contact 2.1
+for a circle and 2.2 for an untilted ellipse, an e = 0.5 circle within 0.05 % of e at the default dt (first
+order before: −0.6 %); an ellipse that turns during its contact still fits 1.1 (an O(dt) error of the
+rotation's coupling, ~1e-5 of v0 at T_c/50, not found yet).
+
+Which mass (``damping_mass = "contact"``, the default): the dashpot is sized with the contact's effective
+normal mass m_n = 1/(1/m_i + 1/m_j + (r_i×n)²/I_i + (r_j×n)²/I_j), the frictionless one, whatever the
+contact's stick/slip state. (A sticking contact with a rigid tangential constraint sees the Schur complement
+1/(W_nn − W_nt²/W_tt) of its mobility matrix instead, and a sliding one 1/(W_nn − μ s W_nt); using those
+brought a k_t/k_n = 100 stick case to rigid theory, but at the default k_t/k_n = 1 the tangential spring is
+compliant, the rigid-stick mass over-damps the rebound (−8 to −13 % in the friction cases' vy⁺) and the
+core left the same-law yade-levelset reference: not kept; README, Limitations.) The translational reduced
+mass (``"translational"``) ignores lever arms, as defined.
 
 Tangential: Cundall–Strack spring, F_t = −k_t ξ with ξ the stored tangential displacement, kept in the
-tangent plane as the contact turns, and capped at μ F_n (Coulomb); on slip ξ is reset to the cap.
+tangent plane as the contact turns, grown by the half-step slip velocity × dt (the midpoint rule: second
+order), and capped at μ F_n (Coulomb); on slip ξ is reset to the cap.
 """
 
 from __future__ import annotations
@@ -17,45 +41,69 @@ import math
 
 import numpy as np
 
+from .jit import hypot, inline, kernel
 
-def cross(r, f) -> float:
-    """z-component of the 2D cross product r × f."""
-    return float(r[0] * f[1] - r[1] * f[0])
-
-
-def effective_normal_mass(inv_mass_sum: float, arm_terms: float) -> float:
-    """m_n = 1/(Σ 1/m + Σ (r×n)²/I): ``arm_terms`` is the second sum (zero for the translational mass)."""
-    return 1.0 / (inv_mass_sum + arm_terms)
+P_K, P_KT, P_ZETA, P_MU, P_DT, P_GX, P_GY, P_CONTACT_MASS, P_SKIN = range(9)
+"""Indices of the law's parameters in ``par`` (the kernels' and the reference loop's)."""
+PERSISTENT, NEW = 0, 1
+"""A contact at a step: there the step before (or at the run's first force evaluation), or new."""
 
 
-def dashpot(zeta: float, k: float, mass: float) -> float:
-    """c = 2ζ√(k m) (N·s/m per metre)."""
-    return 2.0 * zeta * math.sqrt(k * mass)
+def parameters(law, zeta: float, dt: float, gravity=(0.0, 0.0), skin: float = 0.0) -> np.ndarray:
+    """``par`` for a case's contact law, its damping ratio and dt (gravity and skin for the kernels)."""
+    par = np.zeros(9)
+    par[[P_K, P_KT, P_ZETA, P_MU, P_DT, P_GX, P_GY, P_SKIN]] = (
+        law.stiffness, law.tangential_stiffness, zeta, law.friction, dt, gravity[0], gravity[1], skin)
+    par[P_CONTACT_MASS] = 1.0 if law.damping_mass == "contact" else 0.0
+    return par
 
 
-def normal_force(k: float, c: float, depth: float, approach_rate: float) -> float:
-    """F_n = max(0, k δ + c δ̇): a spring–dashpot that never pulls."""
-    return max(0.0, k * depth + c * approach_rate)
-
-
-def tangential_force(
-    xi: np.ndarray, normal: np.ndarray, slip_velocity: np.ndarray, dt: float, kt: float, mu: float, fn: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Advance the Cundall–Strack spring one step and return (force on body j, new ξ).
-
-    ξ is first turned into the current tangent plane (its length kept), then grows by the tangential
-    slip velocity × dt; the force −k_t ξ is capped at μ F_n and ξ reset to match the cap when it slides.
-    """
-    length = math.hypot(xi[0], xi[1])
-    xi = xi - np.dot(xi, normal) * normal
-    turned = math.hypot(xi[0], xi[1])
+@inline
+def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, vi, pi, inv_mi, inv_ii, xj,
+                   yj, vj, pj, inv_mj, inv_ij):
+    """(fx, fy, ri × f, rj × f, ξx, ξy): the force on body j along +n (on i along −n) of one contact, with
+    the new ξ; ``wall`` when j is a wall (its state unused), ``age`` PERSISTENT or NEW. ``vi``, ``vj`` are the
+    bodies' half-step (vx, vy, ω), ``pi``, ``pj`` their predicted full-step ones (the dashpot's)."""
+    k, kt, zeta, dt = par[P_K], par[P_KT], par[P_ZETA], par[P_DT]
+    rix, riy = px - xi, py - yi
+    cross_i = rix * ny - riy * nx  # r×n
+    inv_mass = inv_mi
+    w_nn = cross_i * cross_i * inv_ii
+    vrx, vry = -(vi[0] - vi[2] * riy), -(vi[1] + vi[2] * rix)
+    prx, pry = -(pi[0] - pi[2] * riy), -(pi[1] + pi[2] * rix)
+    rjx = rjy = 0.0
+    if not wall:
+        rjx, rjy = px - xj, py - yj
+        cross_j = rjx * ny - rjy * nx
+        inv_mass += inv_mj
+        w_nn += cross_j * cross_j * inv_ij
+        vrx, vry = vrx + vj[0] - vj[2] * rjy, vry + vj[1] + vj[2] * rjx
+        prx, pry = prx + pj[0] - pj[2] * rjy, pry + pj[1] + pj[2] * rjx
+    vn = vrx * nx + vry * ny
+    approach = -(prx * nx + pry * ny)
+    weight = 1.0
+    if age == NEW:  # the dashpot acts from τ = δ/δ̇ before the step's end (see the module docstring)
+        weight = 0.5 + (min(1.0, depth / (-vn * dt)) if -vn * dt > depth else 1.0)
+    slip_x, slip_y = vrx - vn * nx, vry - vn * ny
+    length = hypot(xi0, xi1)
+    along = xi0 * nx + xi1 * ny
+    xi0, xi1 = xi0 - along * nx, xi1 - along * ny
+    turned = hypot(xi0, xi1)
     if turned > 0.0:
-        xi = xi * (length / turned)
-    xi = xi + slip_velocity * dt
-    force = -kt * xi
-    size = math.hypot(force[0], force[1])
+        xi0, xi1 = xi0 * (length / turned), xi1 * (length / turned)
+    xi0, xi1 = xi0 + slip_x * dt, xi1 + slip_y * dt
+    ftx, fty = -kt * xi0, -kt * xi1
+    size = hypot(ftx, fty)
+    rate = 2.0 * zeta * weight * approach  # times √(k m): the dashpot's force
+    mobility = inv_mass + (w_nn if par[P_CONTACT_MASS] != 0.0 else 0.0)  # 1/m of the dashpot's mass m
+    fn = max(0.0, k * depth + rate * math.sqrt(k / mobility))
     cap = mu * fn
     if size > cap:
-        force = force * (cap / size) if size > 0.0 else force
-        xi = -force / kt
-    return force, xi
+        if size > 0.0:
+            ftx, fty = ftx * (cap / size), fty * (cap / size)
+        xi0, xi1 = -ftx / kt, -fty / kt
+    fx, fy = fn * nx + ftx, fn * ny + fty
+    return fx, fy, rix * fy - riy * fx, rjx * fy - rjy * fx, xi0, xi1
+
+
+contact_force = kernel(_contact_force.py_func)

@@ -35,6 +35,11 @@ Walls (:func:`wall_geometry`)
     The wall plays body j: ``n = −wall_normal``. A circle or an ellipse has one contact, at its deepest
     point (the support point in direction n), with depth ``−(x − wall_point)·wall_normal``; a rectangle
     one per penetrating corner (``feature`` = corner index). Only depths > 0 make contacts.
+
+This is the one implementation of the contact geometry: the compiled functions below are what the kernels'
+time loop (:mod:`edem.kernels`, through :mod:`edem.follow`) and the reference loop (:mod:`edem.simulate`,
+through :func:`pair_geometry` and :func:`wall_geometry`) both evaluate. They take body angles as their
+cosine and sine, and compute the chord geometry in body i's frame.
 """
 
 from __future__ import annotations
@@ -44,11 +49,145 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .pencil import seed_contact
-from .shapes import CIRCLE, ELLIPSE, RECTANGLE, rectangle_corners, support, support_point
+from .jit import frame, hypot, inline, kernel
+from .pencil import seed_points
+from .shapes import CIRCLE, ELLIPSE, RECTANGLE
 
-_ALIGN_TOL = 1e-12
+ALIGN_TOL = 1e-12
 """Relative size (of the largest semi-axis) under which a projection on the centre line counts as zero."""
+
+
+@inline
+def _support(a, b, c, s, ux, uy):
+    """S(u) of an ellipse with axes (c, s), (−s, c) (as :func:`edem.shapes.support`)."""
+    px, py = ux * c + uy * s, ux * -s + uy * c
+    return math.sqrt((a * px) ** 2 + (b * py) ** 2)
+
+
+@inline
+def _overlap(nx, ny, xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj):
+    s_i = _support(ai, bi, ci, si, nx, ny)
+    s_j = _support(aj, bj, cj, sj, -nx, -ny)
+    return s_i + s_j - ((xj - xi) * nx + (yj - yi) * ny), s_i
+
+
+@inline
+def _centre_line(xi, yi, xj, yj, scale):
+    dx, dy = xj - xi, yj - yi
+    dist = hypot(dx, dy)
+    if dist <= ALIGN_TOL * scale:
+        return 1.0, 0.0
+    return dx / dist, dy / dist
+
+
+@inline
+def _circles(xi, yi, ri, xj, yj, rj):
+    """(found, nx, ny, px, py, depth) of two circles: the same regimes and formulas as the ellipse path."""
+    scale = max(ri, rj)
+    dist = hypot(xj - xi, yj - yi)
+    if dist > ri + rj:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    nx, ny = _centre_line(xi, yi, xj, yj, scale)
+    depth = max(ri + rj - ((xj - xi) * nx + (yj - yi) * ny), 0.0)
+    if dist == ri + rj:
+        return True, nx, ny, xi + ri * nx, yi + ri * ny, 0.0
+    if dist > abs(ri - rj):
+        s = dist * dist + ri * ri - rj * rj
+        return True, nx, ny, xi + nx * s / (2.0 * dist), yi + ny * s / (2.0 * dist), depth
+    return True, nx, ny, xi + nx * (ri - 0.5 * depth), yi + ny * (ri - 0.5 * depth), depth
+
+
+@inline
+def _from_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, npts, contained, pts):
+    """(found, nx, ny, px, py, depth) of two ellipses from the seed's result other than two common points
+    (separated, touching, three or four points, containment)."""
+    scale = max(max(ai, bi), max(aj, bj))
+    if npts == 0 and not contained:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    if npts == 1 and not contained:  # touching: the outward normal of ellipse i there
+        rx, ry = pts[0] - xi, pts[1] - yi
+        u, v = (rx * ci + ry * si) / (ai * ai), (-rx * si + ry * ci) / (bi * bi)
+        gx, gy = u * ci - v * si, u * si + v * ci
+        g = hypot(gx, gy)
+        return True, gx / g, gy / g, pts[0], pts[1], 0.0
+    nx, ny = _centre_line(xi, yi, xj, yj, scale)
+    depth, s_i = _overlap(nx, ny, xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj)
+    depth = max(depth, 0.0)
+    return True, nx, ny, xi + nx * (s_i - 0.5 * depth), yi + ny * (s_i - 0.5 * depth), depth
+
+
+@inline
+def _chord(xi, yi, ci, si, ai, bi, ox, oy, cr, sr, aj, bj, local, scale):
+    """(found, nx, ny, px, py, depth) of two ellipses from their two common points, as
+    :func:`edem.geometry.pair_geometry`: the chord's normal towards j, the chord's midpoint, the depth
+    along the normal. Computed in ellipse i's frame (``local``: the points there; ellipse j centred at
+    (ox, oy) there, with axes (cr, sr), (−sr, cr)); normal and point returned global."""
+    tx, ty = local[2] - local[0], local[3] - local[1]
+    length = hypot(tx, ty)
+    nx, ny = -ty / length, tx / length
+    along = ox * nx + oy * ny
+    if abs(along) <= ALIGN_TOL * scale:  # centres on the chord's line: towards i's smaller cap
+        offset = local[0] * nx + local[1] * ny
+        support = math.sqrt((ai * nx) ** 2 + (bi * ny) ** 2)  # S(n) = S(−n)
+        if support - offset > support + offset:
+            nx, ny, along = -nx, -ny, -along
+    elif along < 0.0:
+        nx, ny, along = -nx, -ny, -along
+    ux, uy = frame(cr, sr, nx, ny)  # the normal in j's frame
+    depth = math.sqrt((ai * nx) ** 2 + (bi * ny) ** 2) + math.sqrt((aj * ux) ** 2 + (bj * uy) ** 2) - along
+    gx, gy = frame(ci, -si, nx, ny)
+    mx, my = frame(ci, -si, 0.5 * (local[0] + local[2]), 0.5 * (local[1] + local[3]))
+    return True, gx, gy, xi + mx, yi + my, max(depth, 0.0)
+
+
+
+@inline
+def _wall_contact(code, a, b, x, y, c, s, wx, wy, nx, ny, feature):
+    """(depth, px, py) of one feature of a body on a wall
+    (``(nx, ny)`` unit; the feature is the corner of a rectangle, else 0); a contact where depth > 0."""
+    if code == RECTANGLE:
+        sx, sy = (1.0, -1.0, -1.0, 1.0)[feature], (1.0, 1.0, -1.0, -1.0)[feature]
+        px, py = x + (sx * a * c + sy * b * -s), y + (sx * a * s + sy * b * c)
+    else:
+        ux, uy = -nx * c + -ny * s, -nx * -s + -ny * c
+        h = math.sqrt((a * ux) ** 2 + (b * uy) ** 2)
+        ka, kb = a * a * ux / h, b * b * uy / h
+        px, py = x + (ka * c + kb * -s), y + (ka * s + kb * c)
+    return -((px - wx) * nx + (py - wy) * ny), px, py
+
+
+@inline
+def _seeded(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj):
+    """(found, nx, ny, px, py, depth, chord, local) of two ellipses from the seed's test: ``chord`` when the
+    geometry came from two common points, ``local`` those points in body i's frame (else zeros). The seed's
+    test is called, not inlined: it runs on a few per cent of the pairs only (the rest are followed), and
+    inlining its body into every caller multiplied the kernels' first compile time (measured under the same
+    load: 145 s of CPU inlined, 43 s called, 62 s before the rework; the test alone compiles in 8 s)."""
+    npts, contained, pts, _, _ = seed_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, False)
+    if npts != 2 or contained:
+        found, nx, ny, px, py, depth = _from_points(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, npts,
+                                                    contained, pts)
+        return found, nx, ny, px, py, depth, False, (0.0, 0.0, 0.0, 0.0)
+    p1x, p1y = frame(ci, si, pts[0] - xi, pts[1] - yi)
+    p2x, p2y = frame(ci, si, pts[2] - xi, pts[3] - yi)
+    local = (p1x, p1y, p2x, p2y)
+    ox, oy = frame(ci, si, xj - xi, yj - yi)  # j's centre and axes in i's frame
+    cr, sr = cj * ci + sj * si, sj * ci - cj * si
+    found, nx, ny, px, py, depth = _chord(xi, yi, ci, si, ai, bi, ox, oy, cr, sr, aj, bj, local,
+                                          max(max(ai, bi), max(aj, bj)))
+    return found, nx, ny, px, py, depth, True, local
+
+
+@kernel
+def pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, exact_circles):
+    """(found, nx, ny, px, py, depth) of two bodies from the seed's test (two circles in closed form with
+    ``exact_circles``); angles given by their cos and sin."""
+    if exact_circles and ai == bi and aj == bj:
+        return _circles(xi, yi, ai, xj, yj, aj)
+    return _seeded(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj)[:6]
+
+
+wall_contact = kernel(_wall_contact.py_func)
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,69 +204,6 @@ class ContactGeometry:
     feature: int = 0
 
 
-def _centre_line(ci, cj, scale):
-    """Unit vector from ``ci`` to ``cj``; the global x axis if they coincide within 1e-12 ``scale``."""
-    dx, dy = cj[0] - ci[0], cj[1] - ci[1]
-    dist = math.hypot(dx, dy)
-    if dist <= _ALIGN_TOL * scale:
-        return np.array([1.0, 0.0])
-    return np.array([dx / dist, dy / dist])
-
-
-def _overlap(n, ci, theta_i, ai, bi, cj, theta_j, aj, bj):
-    """Overlap ``S_i(n) + S_j(−n) − (c_j − c_i)·n`` of the projections on ``n`` and ``S_i(n)``."""
-    si = support(ELLIPSE, ai, bi, theta_i, n)
-    sj = support(ELLIPSE, aj, bj, theta_j, -n)
-    return si + sj - float(np.dot(cj - ci, n)), si
-
-
-def _fallback(ci, theta_i, ai, bi, cj, theta_j, aj, bj, scale):
-    n = _centre_line(ci, cj, scale)
-    depth, si = _overlap(n, ci, theta_i, ai, bi, cj, theta_j, aj, bj)
-    depth = max(depth, 0.0)
-    return ContactGeometry(n, ci + n * (si - 0.5 * depth), depth)
-
-
-def _chord(p1, p2, ci, theta_i, ai, bi, cj, theta_j, aj, bj, scale):
-    t = p2 - p1
-    n = np.array([-t[1], t[0]]) / math.hypot(t[0], t[1])
-    along = float(np.dot(cj - ci, n))
-    if abs(along) <= _ALIGN_TOL * scale:
-        offset = float(np.dot(p1 - ci, n))
-        cap = support(ELLIPSE, ai, bi, theta_i, n) - offset
-        cap_opposite = support(ELLIPSE, ai, bi, theta_i, -n) + offset
-        if cap > cap_opposite:
-            n = -n
-    elif along < 0.0:
-        n = -n
-    depth, _ = _overlap(n, ci, theta_i, ai, bi, cj, theta_j, aj, bj)
-    return ContactGeometry(n, 0.5 * (p1 + p2), max(depth, 0.0))
-
-
-def _tangent(p, ci, theta_i, ai, bi):
-    c, s = math.cos(theta_i), math.sin(theta_i)
-    rx, ry = p[0] - ci[0], p[1] - ci[1]
-    u, v = (rx * c + ry * s) / (ai * ai), (-rx * s + ry * c) / (bi * bi)
-    gx, gy = u * c - v * s, u * s + v * c
-    g = math.hypot(gx, gy)
-    return ContactGeometry(np.array([gx / g, gy / g]), p.copy(), 0.0)
-
-
-def _circles(ci, ri, cj, rj):
-    """Exact geometry of two circles, with the same regimes and formulas as the ellipse path."""
-    scale = max(ri, rj)
-    dist = math.hypot(cj[0] - ci[0], cj[1] - ci[1])
-    if dist > ri + rj:
-        return None
-    n = _centre_line(ci, cj, scale)
-    depth = max(ri + rj - float(np.dot(cj - ci, n)), 0.0)
-    if dist == ri + rj:
-        return ContactGeometry(n, ci + ri * n, 0.0)
-    if dist > abs(ri - rj):
-        return ContactGeometry(n, ci + n * (dist * dist + ri * ri - rj * rj) / (2.0 * dist), depth)
-    return ContactGeometry(n, ci + n * (ri - 0.5 * depth), depth)
-
-
 def pair_geometry(ci, theta_i: float, ai: float, bi: float, cj, theta_j: float, aj: float, bj: float,
                   exact_circles: bool = True) -> ContactGeometry | None:
     """Contact geometry of ellipses i and j (arguments as :func:`edem.pencil.seed_contact`).
@@ -135,20 +211,10 @@ def pair_geometry(ci, theta_i: float, ai: float, bi: float, cj, theta_j: float, 
     Returns None when they are separated. With ``exact_circles`` two circles (``a == b`` for both) take a
     closed-form path that gives the same result as the ellipse path.
     """
-    ci = np.asarray(ci, dtype=float)
-    cj = np.asarray(cj, dtype=float)
-    if exact_circles and ai == bi and aj == bj:
-        return _circles(ci, ai, cj, aj)
-    contact = seed_contact(ci, theta_i, ai, bi, cj, theta_j, aj, bj)
-    if contact.status == "separated":
-        return None
-    scale = max(ai, bi, aj, bj)
-    points = contact.points
-    if contact.contained or len(points) >= 3:
-        return _fallback(ci, theta_i, ai, bi, cj, theta_j, aj, bj, scale)
-    if len(points) == 1:
-        return _tangent(points[0], ci, theta_i, ai, bi)
-    return _chord(points[0], points[1], ci, theta_i, ai, bi, cj, theta_j, aj, bj, scale)
+    found, nx, ny, px, py, depth = pair_contact(
+        float(ci[0]), float(ci[1]), math.cos(theta_i), math.sin(theta_i), float(ai), float(bi), float(cj[0]),
+        float(cj[1]), math.cos(theta_j), math.sin(theta_j), float(aj), float(bj), exact_circles)
+    return ContactGeometry(np.array([nx, ny]), np.array([px, py]), depth) if found else None
 
 
 def wall_geometry(shape_code: int, a: float, b: float, centre, angle: float, wall_point,
@@ -161,19 +227,15 @@ def wall_geometry(shape_code: int, a: float, b: float, centre, angle: float, wal
     (the support point in direction ``−wall_normal``), for a rectangle every penetrating corner. Nothing is
     returned at depth ≤ 0.
     """
-    nw = np.asarray(wall_normal, dtype=float)
-    nw = nw / math.hypot(nw[0], nw[1])
-    centre = np.asarray(centre, dtype=float)
-    wall_point = np.asarray(wall_point, dtype=float)
-    if shape_code == RECTANGLE:
-        candidates = centre + rectangle_corners(a, b, angle)
-    elif shape_code in (CIRCLE, ELLIPSE):
-        candidates = [centre + support_point(shape_code, a, b, angle, -nw)]
-    else:
+    if shape_code not in (CIRCLE, ELLIPSE, RECTANGLE):
         raise ValueError(f"unknown shape code {shape_code}")
+    size = math.hypot(wall_normal[0], wall_normal[1])
+    nx, ny = wall_normal[0] / size, wall_normal[1] / size
+    c, s = math.cos(angle), math.sin(angle)
     contacts = []
-    for feature, x in enumerate(candidates):
-        depth = -float(np.dot(x - wall_point, nw))
+    for feature in range(4 if shape_code == RECTANGLE else 1):
+        depth, px, py = wall_contact(shape_code, a, b, float(centre[0]), float(centre[1]), c, s,
+                                     float(wall_point[0]), float(wall_point[1]), nx, ny, feature)
         if depth > 0.0:
-            contacts.append(ContactGeometry(-nw, np.array(x, dtype=float), depth, feature))
+            contacts.append(ContactGeometry(np.array([-nx, -ny]), np.array([px, py]), depth, feature))
     return contacts

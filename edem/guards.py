@@ -1,8 +1,9 @@
 """What keeps a run honest: the cost budget before it starts, notes on accuracy, checks while it runs and a
 progress line.
 
-* **Budget.** Every engine's run is estimated as steps × bodies (pymunk: × the polygon's vertices per
-  ellipse, YADE clumps: × spheres per ellipse) before it starts; above :data:`MAX_BODY_STEPS` (1e10, about
+* **Budget.** Every engine's run is estimated as steps × bodies (an engine whose
+  :attr:`~edem.engines.Engine.ellipse_elements` is set counts an ellipse as its resolution: pymunk's polygon
+  vertices, YADE clumps' spheres) before it starts; above :data:`MAX_BODY_STEPS` (1e10, about
   half an hour of the core's ellipses; ``--max-body-steps`` or ``EDEM_MAX_BODY_STEPS`` override it) the run
   is refused (:class:`CaseError`, exit 2) with the estimate and the field most responsible, judged by how far
   each factor of the estimate lies from an ordinary case (:data:`ORDINARY`).
@@ -44,8 +45,6 @@ MAX_BODY_STEPS = 1e10
 BUDGET_VARIABLE = "EDEM_MAX_BODY_STEPS"
 MAX_TRAJECTORY_ROWS = 1e8
 """Most trajectory rows (body samples) a run may write, in every engine."""
-MAX_PYMUNK_RESOLUTION = 1024
-"""Most vertices of a pymunk ellipse polygon (its solver sweeps grow as N²/4)."""
 ORDINARY = {"duration": 1.0, "bodies": 1e4, "stiffness": 1e6, "density": 2650.0, "size": 0.01,
             "resolution": 64}
 """An ordinary case (s, count, N/m, kg/m³, m, vertices): the budget's refusal names the factor farthest
@@ -90,15 +89,15 @@ def run_steps(case, dt: float) -> int:
     return max(1, math.ceil(case.duration / dt - 1e-9))
 
 
-def _per_step(case, engine: str, resolution: int | None) -> float:
+def _per_step(case, engine, resolution: int | None) -> float:
     """Body-steps per step: bodies, an ellipse counted as its polygon's vertices or its clump's spheres."""
-    if engine not in ("pymunk", "yade-clump"):
+    if not engine.ellipse_elements:
         return float(len(case.bodies))
     ellipses = sum(b.shape.code == ELLIPSE for b in case.bodies)
     return len(case.bodies) + ellipses * (resolution - 1)
 
 
-def _causes(case, dt: float, engine: str, resolution: int | None):
+def _causes(case, dt: float, engine, resolution: int | None):
     """(log10 of how far each factor of the estimate lies beyond an ordinary case, field, what it is)."""
     tc = contact_time(case)
     mobile = max(range(len(case.bodies)), key=lambda k: 1.0 / case.bodies[k].mass)
@@ -121,7 +120,7 @@ def _causes(case, dt: float, engine: str, resolution: int | None):
     ]
     if _per_step(case, engine, resolution) > len(case.bodies):
         out.append((math.log10(resolution / ORDINARY["resolution"]), "--engine",
-                    f"{engine}:{resolution}, each ellipse counted {resolution} times"))
+                    f"{engine.name}:{resolution}, each ellipse counted {resolution} times"))
     if case.dt is not None:
         out.append((math.log10(dt_tc / case.dt), "dt", f"dt = {case.dt:g} s (T_c/50 = {dt_tc:.3g} s)"))
     elif dt < dt_tc / damping_factor(case):
@@ -131,13 +130,10 @@ def _causes(case, dt: float, engine: str, resolution: int | None):
     return out
 
 
-def preflight(case, engine: str, resolution: int | None, limit: float | None = None) -> None:
-    """Refuse (:class:`CaseError`) a run estimated above the budget, or whose trajectory would exceed
-    :data:`MAX_TRAJECTORY_ROWS`; print the accuracy notes."""
-    if engine == "pymunk" and resolution > MAX_PYMUNK_RESOLUTION:
-        raise EdemError(f"--engine: pymunk:{resolution} exceeds the largest polygon, "
-                        f"pymunk:{MAX_PYMUNK_RESOLUTION} (its solver sweeps grow as N²/4)")
-    stepping = engine != "analytic"  # closed forms take no steps
+def preflight(case, engine, resolution: int | None, limit: float | None = None) -> None:
+    """Refuse (:class:`CaseError`) a run of ``engine`` (an :class:`edem.engines.Engine`) estimated above the
+    budget, or whose trajectory would exceed :data:`MAX_TRAJECTORY_ROWS`; print the accuracy notes."""
+    stepping = engine.steps
     dt = run_dt(case) if stepping else 0.0
     _check_trajectory(case, max(case.sample_interval, dt))  # a stepping engine samples at most every step
     if not stepping:

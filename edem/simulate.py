@@ -1,12 +1,17 @@
 """The core's time loop: per-pair contact forces and velocity-Verlet integration (the reference path).
 
-This is the straightforward implementation, one contact at a time in Python, kept as the reference that
-the compiled mass-model kernels are tested against. One step (kick–drift–kick velocity Verlet):
+This is the readable driver, one contact at a time in Python (every pair within reach goes through the
+seed's test), kept as the reference that the compiled mass-model loop (:mod:`edem.kernels`, with its
+neighbour lists and followed pairs) is tested against. The physics is the same compiled code in both: the
+seed's test and the contact geometry (:func:`edem.geometry.pair_geometry`,
+:func:`edem.geometry.wall_geometry`) and the force law (:func:`edem.forces.contact_force`). One step
+(kick–drift–kick velocity Verlet):
 
-1. v ← v + (F/m) dt/2, ω ← ω + (T/I) dt/2 (forces of the previous step);
+1. v ← v + (F/m) dt/2, ω ← ω + (T/I) dt/2 (forces of the previous step), and each body's predicted
+   full-step velocity v + (dt/2)(2F_n − F_{n−1})/m for the dashpots (:mod:`edem.forces`);
 2. x ← x + v dt, θ ← θ + ω dt;
-3. contacts at the new positions, forces with the half-step velocities (the dashpot and the tangential
-   spring's increment use them, which keeps the scheme explicit);
+3. contacts at the new positions, forces with the half-step velocities (the tangential spring's
+   increment) and the predicted ones (the dashpot), which keeps the scheme explicit;
 4. v ← v + (F/m) dt/2, ω ← ω + (T/I) dt/2.
 """
 
@@ -18,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__
-from .forces import cross, dashpot, effective_normal_mass, normal_force, tangential_force
+from .forces import NEW, P_DT, PERSISTENT, contact_force, parameters
 from .geometry import pair_geometry, wall_geometry
 from .guards import Watch, run_dt, run_steps
 from .observables import kinetic_energy, potential_energy
@@ -45,7 +50,7 @@ class ContactForces:
         self.k = case.contact.stiffness
         self.kt = case.contact.tangential_stiffness
         self.zeta = damping_ratio(case.contact.restitution)
-        self.contact_mass = case.contact.damping_mass == "contact"
+        self.par = parameters(case.contact, self.zeta, 0.0)
         self.walls = [
             (np.array(w.point), np.array(w.normal), case.wall_friction(k)) for k, w in enumerate(case.walls)
         ]
@@ -53,40 +58,36 @@ class ContactForces:
         self.radius = np.array([b.shape.bounding_radius for b in case.bodies])
         self.contacts: dict[tuple, Contact] = {}
 
-    def _apply(self, key, geo, i, j, state, dt, mu, force, torque) -> None:
+    def _apply(self, key, geo, i, j, state, predicted, fresh, mu, force, torque) -> None:
         """Add one contact's force (on j along +n, on i along −n) to ``force``/``torque``; j < 0 is a wall."""
-        n = np.asarray(geo.normal)
-        p = np.asarray(geo.point)
-        ri = p - state.pos[i]
-        vi = state.vel[i] + state.omega[i] * np.array([-ri[1], ri[0]])
-        inv_mass = 1.0 / state.mass[i]
-        arms = cross(ri, n) ** 2 / state.inertia[i]
-        if j >= 0:
-            rj = p - state.pos[j]
-            vj = state.vel[j] + state.omega[j] * np.array([-rj[1], rj[0]])
-            inv_mass += 1.0 / state.mass[j]
-            arms += cross(rj, n) ** 2 / state.inertia[j]
-        else:
-            vj = np.zeros(2)
-        v_rel = vj - vi
-        approach = -float(np.dot(v_rel, n))
-        mass = effective_normal_mass(inv_mass, arms if self.contact_mass else 0.0)
-        fn = normal_force(self.k, dashpot(self.zeta, self.k, mass), geo.depth, approach)
         contact = self.contacts.get(key)
+        age = PERSISTENT if contact is not None else fresh
         if contact is None:
             contact = self.contacts[key] = Contact(xi=np.zeros(2))
-        slip = v_rel - np.dot(v_rel, n) * n
-        ft, contact.xi = tangential_force(contact.xi, n, slip, dt, self.kt, mu, fn)
+        wall = j < 0
+        j = i if wall else j
+        fx, fy, ti, tj, xi0, xi1 = contact_force(
+            geo.normal[0], geo.normal[1], geo.point[0], geo.point[1], geo.depth, contact.xi[0], contact.xi[1],
+            mu, self.par, wall, age, state.pos[i, 0], state.pos[i, 1],
+            (state.vel[i, 0], state.vel[i, 1], state.omega[i]), tuple(predicted[i]), 1.0 / state.mass[i],
+            1.0 / state.inertia[i], state.pos[j, 0], state.pos[j, 1],
+            (state.vel[j, 0], state.vel[j, 1], state.omega[j]), tuple(predicted[j]), 1.0 / state.mass[j],
+            1.0 / state.inertia[j])
+        contact.xi = np.array([xi0, xi1])
         contact.depth = geo.depth
-        f = fn * n + ft
-        force[i] -= f
-        torque[i] -= cross(ri, f)
-        if j >= 0:
-            force[j] += f
-            torque[j] += cross(rj, f)
+        force[i] -= (fx, fy)
+        torque[i] -= ti
+        if not wall:
+            force[j] += (fx, fy)
+            torque[j] += tj
 
-    def __call__(self, state: State, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """Forces (n, 2) and torques (n,) at the current positions, using the current velocities."""
+    def __call__(self, state: State, dt: float, predicted=None, fresh: int = PERSISTENT):
+        """Forces (n, 2) and torques (n,) at the current positions, using the current velocities and, for
+        the dashpots, ``predicted`` (n, 3) full-step ones (default: the current ones, as at a run's start); a
+        contact not there at the last call has age ``fresh`` (:data:`edem.forces.NEW` in a step)."""
+        self.par[P_DT] = dt
+        if predicted is None:
+            predicted = state.velocities()
         force = state.mass[:, None] * np.asarray(self.case.gravity, dtype=float)
         torque = np.zeros(state.n)
         seen = set()
@@ -97,7 +98,7 @@ class ContactForces:
                 ):
                     key = (i, "wall", w, geo.feature)
                     seen.add(key)
-                    self._apply(key, geo, i, -1, state, dt, mu, force, torque)
+                    self._apply(key, geo, i, -1, state, predicted, fresh, mu, force, torque)
             for j in range(i + 1, state.n):
                 if np.hypot(*(state.pos[j] - state.pos[i])) > self.radius[i] + self.radius[j]:
                     continue
@@ -115,7 +116,7 @@ class ContactForces:
                     continue
                 key = (i, "body", j, 0)
                 seen.add(key)
-                self._apply(key, geo, i, j, state, dt, self.mu, force, torque)
+                self._apply(key, geo, i, j, state, predicted, fresh, self.mu, force, torque)
         for key in [k for k in self.contacts if k not in seen]:
             del self.contacts[key]
         return force, torque
@@ -160,6 +161,7 @@ def run(case, *, dt: float | None = None) -> RunResult:
 
     watch.check_motion(state, 0.0)
     f, tq = forces(state, dt)
+    history = np.column_stack([f, tq])
     e0 = energies(0.0)
     watch.begin(state, e0[4], e0[1], case)
     traj.record(0.0, state.table())
@@ -168,9 +170,13 @@ def run(case, *, dt: float | None = None) -> RunResult:
         t = step * dt
         state.vel += (0.5 * dt) * f / state.mass[:, None]
         state.omega += (0.5 * dt) * tq / state.inertia
+        now = np.column_stack([f, tq])
+        predicted = state.velocities() + (0.5 * dt) * (2.0 * now - history) / np.column_stack(
+            [state.mass, state.mass, state.inertia])
+        history = now
         state.pos += dt * state.vel
         state.angle += dt * state.omega
-        f, tq = forces(state, dt)
+        f, tq = forces(state, dt, predicted, NEW)
         state.vel += (0.5 * dt) * f / state.mass[:, None]
         state.omega += (0.5 * dt) * tq / state.inertia
         impacts.step(t, state.velocities(), forces.partners())

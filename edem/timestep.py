@@ -6,13 +6,17 @@ ellipse (the largest offset of its lowest point from the centroid) and √(a²+b
 the largest tangential lever arm is the bounding radius. The stiffest mode is bounded by the two most
 mobile bodies in contact with each other (or one body on a wall), normal and tangential alike.
 
-T_c = π/ω_max is the undamped half-period of that mode. Explicit integration of a damped oscillator is
-stable for dt < 2(√(1+ζ²) − ζ)/ω, the limit a user-given dt must stay under.
+T_c = π/ω_max is the undamped half-period of that mode. The core's scheme (velocity Verlet with the dashpot
+on the predicted full-step velocity v_{n+½} + (dt/2)(2a_n − a_{n−1}), :mod:`edem.forces`) is stable on the
+damped oscillator for dt < 2(√(1+16ζ²) − 4ζ)/ω: the spectral radius of its linear map (state x, v, a_n,
+a_{n−1}) reaches 1 there, computed for ζ from 0 to 16 (``tests/test_timestep.py``); the half-step dashpot
+it replaced had 2(√(1+ζ²) − ζ)/ω. That is the limit a user-given dt must stay under.
 
 The default dt resolves the faster of the mode's two rates, the spring's ω and the dashpot's c/m = 2ζω, with
-50 steps per π: dt = T_c / (50·max(1, 2ζ)) (T_c/50 for ζ ≤ ½, i.e. e ≳ 0.3; restitution is biased high by
-+0.006 at T_c/50 for e = 0.5, docs/theory.md). For ζ ≫ 1 the limit is ≈ 1/(ζω), so the default stays at
-π/100 ≈ 3 % of it whatever e; T_c/50 alone crosses the limit at ζ ≈ 16 (e ≈ 1e-3). The default is also at
+50 steps per π: dt = T_c / (50·max(1, 2ζ)) (T_c/50 for ζ ≤ ½, i.e. e ≳ 0.3; the restitution error there is
+below 0.05 % for e = 0.5, second order in dt for a contact that does not turn; an ellipse turning during
+its contact fits order 1.1, docs/theory.md). For ζ ≫ 1 the limit is ≈ 1/(4ζω), so the
+default stays at π/25 ≈ 13 % of it whatever e. The default is also at
 most the sampling interval and duration/1000. A dt above five times the damping-resolved default,
 T_c / (10·max(1, 2ζ)), is inaccurate: :func:`verlet_restitution` gives the first-impact restitution the
 integrator then produces.
@@ -82,17 +86,20 @@ def accuracy_limit(case) -> float:
 
 
 def verlet_restitution(zeta: float, omega_dt: float, phase: float = 0.0) -> float:
-    """Restitution the velocity-Verlet loop gives a force-clipped spring–dashpot of damping ratio ζ at a step
-    of ω·dt, the contact starting ``phase`` (0 ≤ phase < 1) of a step before the first step's end.
+    """Restitution the core's loop gives a force-clipped spring–dashpot of damping ratio ζ at a step of ω·dt,
+    the contact starting ``phase`` (0 ≤ phase < 1) of a step before the first step's end.
 
-    The same kick–drift–kick as :mod:`edem.simulate`, in units of m = k = 1 and unit approach speed, run to
-    the first step with no overlap (at most 10⁶ steps)."""
-    dt, depth, speed, force = omega_dt, -phase * omega_dt, 1.0, 0.0
+    The same scheme as :mod:`edem.simulate` and :mod:`edem.forces` (kick–drift–kick, the dashpot on the
+    predicted full-step velocity, its first step weighted by ½ + min(1, τ/dt)), in units of m = k = 1 and
+    unit approach speed, run to the first step with no overlap (at most 10⁶ steps)."""
+    dt, depth, speed, force, previous = omega_dt, -phase * omega_dt, 1.0, 0.0, 0.0
     touched = False
     for _ in range(1_000_000):
+        predicted = speed - 0.5 * dt * (3.0 * force - previous)  # v_{n+½} − (dt/2)(2F_n − F_{n−1})
         speed -= 0.5 * dt * force
         depth += dt * speed
-        force = max(0.0, depth + 2.0 * zeta * speed) if depth > 0.0 else 0.0
+        weight = 1.0 if touched else 0.5 + (depth / (speed * dt) if speed * dt > depth else 1.0)
+        previous, force = force, (max(0.0, depth + weight * 2.0 * zeta * predicted) if depth > 0.0 else 0.0)
         speed -= 0.5 * dt * force
         touched = touched or depth > 0.0
         if touched and depth <= 0.0:
@@ -112,4 +119,4 @@ def worst_damping_ratio(case) -> float:
 def stability_limit(case) -> float:
     """Largest stable dt (s) of the explicit integrator for the stiffest damped mode."""
     zeta = worst_damping_ratio(case)
-    return 2.0 / ((math.hypot(1.0, zeta) + zeta) * omega_max(case))  # 2(√(1+ζ²) − ζ)/ω, no cancellation
+    return 2.0 / ((math.hypot(1.0, 4.0 * zeta) + 4.0 * zeta) * omega_max(case))  # 2(√(1+16ζ²) − 4ζ)/ω

@@ -1,12 +1,12 @@
 """The "analytic" engine: closed forms for a case's first impact and the ballistic flight around it.
 
 Covered: one body (circle, ellipse, or rectangle touching with one corner) on walls, rigid impact with Newton
-restitution at the contact point and Coulomb friction (:func:`reference.impact_theory.wall_impact`; Stronge's
-energetic restitution where the slip changes), and two circles/ellipses colliding without friction
-(:func:`reference.impact_theory.pair_impact`). The bodies fly ballistically (uniform gravity, constant spin);
-the first touching time is a root of a gap computed from support functions only (:mod:`edem.shapes`), not
-from the core's contact code. For circles the impact record's ``t_end`` adds the force-clipped spring–dashpot
-contact time of the case's stiffness. Anything else raises :class:`edem.errors.EngineRefusal`.
+restitution at the contact point and Coulomb friction (:func:`edem_reference.impact_theory.wall_impact`;
+Stronge's energetic restitution where the slip changes), and two circles/ellipses colliding without friction
+(:func:`edem_reference.impact_theory.pair_impact`). The bodies fly ballistically (uniform gravity, constant
+spin); the first touching time is a root of a gap computed from support functions only (:mod:`edem.shapes`),
+not from the core's contact code. For circles the impact record's ``t_end`` adds the force-clipped
+spring–dashpot contact time of the case's stiffness. Anything else raises :class:`edem.errors.EngineRefusal`.
 See docs/engines/analytic.md.
 """
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from edem.engines import engine_label
 from edem.errors import EngineMissing, EngineRefusal, SimulationBlowUp
+from edem.guards import Progress
 from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
 from edem.shapes import CIRCLE, ELLIPSE, RECTANGLE
 from edem.timestep import default_dt
@@ -47,7 +48,7 @@ def _pymunk():
     try:
         import pymunk
     except ImportError:
-        raise EngineMissing("pymunk is not installed: pip install pymunk") from None
+        raise EngineMissing("pymunk is not installed: pip install 'edem[reference]'") from None
     return pymunk
 
 
@@ -209,9 +210,11 @@ def run(case, resolution: int = 64, own_mass: bool = False, iterations: int | No
     trajectory.record(0.0, state)
     impacts = ImpactRecorder(state[:, 3:])
     t = 0.0
+    progress = Progress(steps, len(case.bodies), dt)
     for i in range(1, steps + 1):
         model.touching = set()
         model.space.step(dt)
+        progress.update(i)
         t = i * dt
         velocities = model.velocities()
         _check(t, velocities)

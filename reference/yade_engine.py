@@ -9,9 +9,9 @@
   sides; rows overlap rather than leave gaps).
 
 YADE runs in Debian's own python3 with its yade-double/py on ``sys.path`` (never the ``yade`` launcher, which
-opens network servers), in a subprocess with OMP_NUM_THREADS=1: :mod:`reference.yade_worker` reads the case
-as JSON and writes its results as JSON in a temporary folder. Masses and moments of inertia are the true 2D
-body's (``own_mass=True`` keeps YADE's); kn, ks are the case's, cs = 0, and each contact's cn = 2ζ√(kn m*)
+opens network servers), in a subprocess with OMP_NUM_THREADS=1: :mod:`edem_reference.yade_worker` reads the
+case as JSON and writes its results as JSON in a temporary folder. Masses and moments of inertia are the true
+2D body's (``own_mass=True`` keeps YADE's); kn, ks are the case's, cs = 0, and each contact's cn = 2ζ√(kn m*)
 is sized from the translational masses, ζ = ``damping_ratio(e)``. docs/engines/yade.md maps every field.
 """
 
@@ -46,11 +46,12 @@ WORKER = Path(__file__).with_name("yade_worker.py")
 DEFAULT_TIMEOUT = 900.0
 """Seconds a run may take before it is killed and reported as an EngineFailure."""
 ERROR_LINES = 12
+"""Last lines of YADE's stderr (blank and caret-marker lines left out) carried in an EngineFailure."""
 PER_STEP_MAX_BODIES = 16
 """Largest case the worker tracks contacts in and fixes each new contact's cn in, with a Python hook every
-step; above it (the mass models) the hook costs several times YADE's own step (docs/engines/yade.md: the
-measured costs), so the worker only samples and the materials carry the dashpots (:func:`material_dashpots`)."""
-"""Last lines of YADE's stderr (blank and caret-marker lines left out) carried in an EngineFailure."""
+step; above it (the mass models) the hook costs many times YADE's own step (docs/engines/yade.md, "Mass
+models: no per-step hook": 688 against 35.5 µs per step for 120 circles), so the worker only samples and
+the materials carry the dashpots (:func:`material_dashpots`)."""
 
 
 def circle_spheres(body) -> list[tuple[float, float, float]]:
@@ -277,12 +278,14 @@ def run_spec(case, label: str, spec: dict, described, python: str, yade_py: str,
     parameters = {
         "yade_version": out["yade_version"], "interpreter": "Debian python3 -I, OMP_NUM_THREADS=1",
         "O.dt": out["dt"], "dt_source": "case" if case.dt is not None else "default_dt",
-        "steps": out["steps"], "yade_run_s": out["run_s"], "blockedDOFs": "zXY",
+        "steps": out["steps"], "yade_run_s": out["run_s"],
+        "yade_run_cpu_s": out["run_cpu_s"], "blockedDOFs": "zXY",
         "integrator": "NewtonIntegrator(damping=0)", "gravity": [*case.gravity, 0.0],
         "kn": contact["kn"], "ks": contact["ks"], "cs": 0.0, "zeta": contact["zeta"],
         "cn_pairs": out["cn_pairs"], "frictionAngle": math.atan(contact["friction"]),
         "walls": [{"wall": k, "utils.wall": {key: w[key] for key in ("position", "axis", "sense")},
-                   "material": {"kn": 2.0 * contact["kn"], "cn": w.get("cn", 0.0), "ks": 2.0 * contact["ks"], "cs": 0.0},
+                   "material": {"kn": 2.0 * contact["kn"], "cn": w.get("cn", 0.0), "ks": 2.0 * contact["ks"],
+                                "cs": 0.0},
                    "frictionAngle": math.atan(w["friction"])} for k, w in enumerate(spec["walls"])],
         **described(out),
     }

@@ -23,8 +23,15 @@ from edem.errors import EngineRefusal
 from edem.output import RunResult
 from edem.shapes import CIRCLE, ELLIPSE, RECTANGLE
 
-from .yade_engine import (DEBIAN_PYTHON, DEFAULT_TIMEOUT, YADE_PY, material_dashpots, run_spec, wall_arguments,
-                          yade_spec)
+from .yade_engine import (
+    DEBIAN_PYTHON,
+    DEFAULT_TIMEOUT,
+    YADE_PY,
+    material_dashpots,
+    run_spec,
+    wall_arguments,
+    yade_spec,
+)
 
 DEFAULT_RESOLUTION = 40
 """Grid steps per semi-minor axis. Measured (docs/engines/yade-levelset.md): the seed first impacts lie within
@@ -161,10 +168,11 @@ def wall_box(k: int, wall, case) -> dict:
 
 def contact_mass_scale(case) -> float:
     """√(m_n/m) averaged over the bodies and CONTACT_ANGLES uniform orientations of each, m_n = 1/(1/m +
-    (r×n)²/I) of the body resting on a flat face (n = y, r to its lowest point): the typical contact's dashpot
-    relative to the translational one (1 for circles), for the materials' cn without the per-step hook. Between
-    two bodies the same ratio holds for equal bodies; a bed's contacts are not at uniform orientations (flat-lying
-    ellipses touch near their minor axis, ratio nearer 1), hence an expected difference of the dashpot."""
+    (r×n)²/I) of the body resting on a flat face (n = y, r to its lowest point): the typical contact's
+    dashpot relative to the translational one (1 for circles), for the materials' cn without the per-step
+    hook. Between two bodies the same ratio holds for equal bodies; a bed's contacts are not at uniform
+    orientations (flat-lying ellipses touch near their minor axis, ratio nearer 1), hence an expected
+    difference of the dashpot."""
     theta = np.linspace(0.0, math.pi, CONTACT_ANGLES, endpoint=False)
     ratios = []
     for b in case.bodies:
@@ -188,7 +196,8 @@ def run(case, resolution: int = DEFAULT_RESOLUTION, *, timeout: float = DEFAULT_
         python: str = DEBIAN_PYTHON, yade_py: str = YADE_PY, extra_engine: str | None = None) -> RunResult:
     """Run ``case`` in YADE, every body a 2D level set of ``resolution`` grid steps per semi-minor axis.
 
-    ``timeout``, ``python``, ``yade_py`` and ``extra_engine`` as in :func:`reference.yade_engine.run_yade`."""
+    ``timeout``, ``python``, ``yade_py`` and ``extra_engine`` as in
+    :func:`edem_reference.yade_engine.run_yade`."""
     if resolution < 1:
         raise EngineRefusal(f"yade-levelset: the resolution must be a positive number of grid steps per "
                             f"semi-minor axis, got {resolution}")

@@ -11,8 +11,8 @@ Contact parameters come from the materials through YADE's series rule (a zero co
 walls carry kn = 2k, ks = 2k_t, cs = 0; a body's cn is 2ζ√(k m) with m its mass and a wall's is 0, so a
 body–wall contact gets k, k_t and 2ζ√(k m) exactly. Friction comes from a MatchMaker: tan φ_w on wall w,
 tan φ between bodies. A spec with ``per_step`` false (a mass model) runs the PyRunner only every
-``sample_steps`` to sample, the bodies' and walls' cn as the spec gives them (its ``cn`` fields). Else, between
-bodies the series cn would be wrong: a PyRunner placed after the
+``sample_steps`` to sample, the bodies' and walls' cn as the spec gives them (its ``cn`` fields). Else,
+between bodies the series cn would be wrong: a PyRunner placed after the
 InteractionLoop sets each new body–body contact's cn to 2ζ√(k m_i m_j/(m_i + m_j)) and replaces that step's
 force with the one the law gives with it. The same PyRunner records which bodies touch and samples states.
 """
@@ -273,15 +273,16 @@ def simulate(spec, yade, wrapper, utils, Vector3, Quaternion):
     sim.engines = engines
     sim.dt = spec["dt"]
     steps = spec["steps"]
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     sim.run(steps, True)
-    run_s = time.perf_counter() - start
+    run_s, run_cpu_s = time.perf_counter() - start, time.process_time() - cpu
     if sim.iter != steps:
         raise RuntimeError(f"YADE stopped at iteration {sim.iter} of {steps} (its message is above)")
     rec.record()
     initial = [[b["velocity"][0], b["velocity"][1], b["spin"]] for b in spec["bodies"]]
     return {"yade_version": yade.config.version, "dt": sim.dt, "steps": sim.iter, "time": sim.time,
-            "run_s": run_s, "samples": rec.samples, "events": rec.events, "initial_velocities": initial,
+            "run_s": run_s, "run_cpu_s": run_cpu_s, "samples": rec.samples, "events": rec.events,
+            "initial_velocities": initial,
             "final": rec.states(sim.time, rec.velocities()), "bodies": info, "cn_pairs": rec.cn_pairs}
 
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Set up everything edem needs on a fresh Debian 12 machine (Python 3.11): the virtual environment .venv/
-# with the pip packages, and YADE from Debian's package. Safe to run again: it only adds what is missing.
+# with the pip packages, and YADE and Chromium (the report's browser check) from Debian's packages.
+# Safe to run again: it only adds what is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -19,10 +20,15 @@ if [ ! -x .venv/bin/python ]; then
     python3 -m venv .venv 2>/dev/null || { rm -rf .venv; apt_install python3-venv && python3 -m venv .venv; }
 fi
 .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[dev]' 2>&1 | grep -v '^WARNING: Location' || true
-.venv/bin/python -c 'import edem, numpy, scipy, numba, pymunk, pandas, matplotlib' \
+.venv/bin/python -c 'import edem, edem_reference, edem_validation, numpy, scipy, numba, pymunk, matplotlib, tqdm' \
     || { echo "setup: the Python packages did not install" >&2; exit 1; }
 
 if ! ls /usr/lib/*/yade-double/py/yade >/dev/null 2>&1; then
     echo "setup: installing YADE from Debian's package (about a minute)" >&2
     apt_install yade || echo "setup: YADE is missing: its engines will be reported as missing" >&2
+fi
+
+if ! command -v chromium >/dev/null 2>&1; then
+    echo "setup: installing Chromium from Debian's package (the report's browser check)" >&2
+    apt_install chromium || echo "setup: chromium is missing: the report's browser check will fail as missing" >&2
 fi

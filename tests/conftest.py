@@ -4,7 +4,7 @@ from pathlib import Path
 import pytest
 
 from edem.case import case_from_dict
-from validation.catalog import seed_case_paths
+from edem_validation.catalog import seed_case_paths
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = seed_case_paths()

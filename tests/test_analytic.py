@@ -1,5 +1,5 @@
-"""The closed forms (reference.impact_theory) and the "analytic" engine, against computations written here:
-a stiff penalty integration of a rigid ellipse on a floor, an impulse-stepped Coulomb impact, an ODE for
+"""The closed forms (edem_reference.impact_theory) and the "analytic" engine, against computations written
+here: a stiff penalty integration of a rigid ellipse on a floor, an impulse-stepped Coulomb impact, an ODE for
 the spring–dashpot and boundary sampling of two ellipses. Every measurement is printed before its assert."""
 
 import math
@@ -13,9 +13,9 @@ from edem.engines import run_engine
 from edem.errors import EngineRefusal
 from edem.restitution import clipped_duration, clipped_restitution, damping_ratio, overlap_damping_ratio
 from edem.shapes import Shape
-from reference import analytic
-from reference.impact_theory import ellipse_floor_drop, pair_impact, wall_impact
-from validation.catalog import seed_case_paths
+from edem_reference import analytic
+from edem_reference.impact_theory import ellipse_floor_drop, pair_impact, wall_impact
+from edem_validation.catalog import seed_case_paths
 
 CASES = seed_case_paths()
 A, B, RHO = 0.014142135623730952, 0.0070710678118654745, 2650.0  # the seed ellipse: a/b = 2, area of r = 1 cm

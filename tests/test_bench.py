@@ -4,7 +4,7 @@ missing. Nothing here asserts on speed."""
 import json
 
 from edem.cli import main as cli
-from validation import bench
+from edem_validation import bench
 
 
 def test_bench_runs_and_writes_its_files(tmp_path):
@@ -38,3 +38,14 @@ def test_missing_engine_is_reported(tmp_path, monkeypatch):
     assert status == 0
     assert rows["yade-circle"]["status"] == "missing" and "YADE" in rows["yade-circle"]["message"]
     assert "| yade-circle | 200 | **missing**" in (out / "bench.md").read_text()
+
+
+def test_bad_options_are_exit_2_naming_the_option(tmp_path, capsys):
+    """Bad --sizes, --engines or --steps: one line naming the option, exit status 2, nothing written."""
+    for option, value in (("--sizes", "10,abc"), ("--sizes", "1"), ("--engines", "edem-circle,nope"),
+                          ("--steps", "0")):
+        status = cli(["bench", option, value, "--out", str(tmp_path / "bench")])
+        err = capsys.readouterr().err
+        print(option, value, "->", status, err.strip())
+        assert status == 2 and err.startswith(f"edem: error: {option}:") and len(err.splitlines()) == 1
+    assert not (tmp_path / "bench").exists()

@@ -7,9 +7,9 @@ from types import SimpleNamespace
 import pytest
 
 from edem.errors import CaseError
-from validation.command import plan_run
-from validation.compare import Tolerance, ToleranceTable, judge, load_tolerances, within
-from validation.options import add_validate_arguments
+from edem_validation.command import plan_run
+from edem_validation.compare import Tolerance, ToleranceTable, judge, load_tolerances, within
+from edem_validation.options import add_validate_arguments
 
 
 def entry(**kw):

@@ -10,9 +10,9 @@ import pytest
 
 from edem.case import load_case
 from edem.engines import run_engine
-from edem.restitution import clipped_duration, damping_ratio
-from reference.impact_theory import wall_impact
-from validation import families, metrics
+from edem.restitution import clipped_duration, clipped_restitution, damping_ratio
+from edem_reference.impact_theory import wall_impact
+from edem_validation import families, metrics
 
 CASES = Path(__file__).resolve().parents[1] / "validation" / "cases"
 
@@ -81,7 +81,7 @@ def test_pymunk_face_contact_needs_n_squared_sweeps():
     """With the vertices at t_i = 2π(i + ½)/N an even N has an edge at each tip: two vertices touch at once,
     a nearly singular system for pymunk's sequential impulses. At 30 sweeps they are resolved unevenly (a
     spurious spin); the adapter's default N²/4 sweeps converge it; an odd N has a vertex there and no spin."""
-    from reference.pymunk_engine import run as pymunk_run
+    from edem_reference.pymunk_engine import run as pymunk_run
 
     case = seed("collide_headon")
 
@@ -178,11 +178,24 @@ def mid_overlap_spin_offset(case) -> tuple[float, float]:
     return result.impacts[0]["post"]["omega"], -np.trapezoid(moment, track["t"]) / body.inertia
 
 
+def stick_dashpot_restitution(case) -> float:
+    """The contact restitution of ``case``'s first impact (body 0 dropped on the floor) with the dashpot sized
+    with the frictionless mass m_n = 1/W_nn, as YADE's is, when the contact sees the stick/slip mass
+    1/(W_nn − μ_eff|W_nt|) (rigid theory's mobility, reference/impact_theory.py): ζ' = ζ·√(m_n/m)."""
+    from edem_reference.impact_theory import ellipse_floor_drop
+
+    body, law = case.bodies[0], case.contact
+    rigid = ellipse_floor_drop(body.shape.a, body.shape.b, body.angle, body.mass, body.inertia, 1.0,
+                               law.restitution, law.friction)
+    mobility = rigid["M_nn"] - rigid["mu_eff"] * abs(rigid["M_tn"])
+    return clipped_restitution(damping_ratio(law.restitution) * math.sqrt(mobility / rigid["M_nn"]))
+
+
 @pytest.mark.parametrize("name", ["drop_ar15_mu05", "drop_ar20_mu05"])
 def test_mid_overlap_contact_point_explains_yade_levelset_spin(name):
-    """yade-levelset's |ω⁺| on the friction drops is larger than the core's (2.2 % and 0.4 % at n = 40) by the
-    mid-overlap lever arm: the predicted offset (+2.0 %, +0.6 %) has the measured sign and size, and the
-    prediction is the bias of tolerances.toml's ω rows."""
+    """yade-levelset's |ω⁺| on the friction drops is larger than the core's by the mid-overlap lever arm: the
+    offset predicted from the core's own contact history has the measured sign and size, and the prediction
+    is the bias of tolerances.toml's ω rows."""
     case = families.first_impact(seed(name))
     core, predicted = mid_overlap_spin_offset(case)
     got = first(case, "yade-levelset")["impact1_omega"]
@@ -191,3 +204,27 @@ def test_mid_overlap_contact_point_explains_yade_levelset_spin(name):
     assert np.sign(got - core) == np.sign(predicted)
     assert abs(got - core - predicted) < 0.4 * abs(predicted)
     assert abs(got - core) > 0.2  # above the resolution error of n = 40 (2|ω40 − ω80| ≤ 0.15 rad/s)
+
+
+def test_frictionless_dashpot_mass_explains_the_high_stick_rebound():
+    """Issue 11's new user: a/b 1.5 ellipse dropped at 45°, e 0.5, μ 0.5 (above μ_crit: it sticks), k_t/k_n
+    100.
+    The core's dashpot is sized with the frictionless mass m_n while the sticking contact sees the smaller
+    mobility W_nn − W_nt²/W_tt: its effective ζ' = ζ·√(M_stick/M_nn) is lower and the contact rebounds at
+    e' > e. Rigid stick theory at e' matches the core within 0.5 % of v0 (measured 0.37 %), where at e it is
+    1.9 % of v0 off."""
+    from edem_reference.impact_theory import ellipse_floor_drop
+
+    from .conftest import one_body_case
+
+    case = one_body_case(a=0.015, b=0.01, angle=45.0, restitution=0.5, friction=0.5, kt_ratio=100.0)
+    impact = run_engine("edem", case).impacts[0]
+    body, v0 = case.bodies[0], -impact["pre"]["vy"]
+    e_eff = stick_dashpot_restitution(case)
+    rigid = {e: ellipse_floor_drop(body.shape.a, body.shape.b, body.angle, body.mass, body.inertia, v0, e,
+                                   0.5) for e in (0.5, e_eff)}
+    assert rigid[0.5]["mu_crit"] < 0.5
+    off = {e: abs(impact["post"]["vy"] - r["vy"]) / v0 for e, r in rigid.items()}
+    print(f"vy+: core {impact['post']['vy']:.5f}, rigid stick at e = 0.5 {rigid[0.5]['vy']:.5f} "
+          f"({off[0.5]:.3%} of v0), at e' = {e_eff:.4f} {rigid[e_eff]['vy']:.5f} ({off[e_eff]:.3%} of v0)")
+    assert off[e_eff] < 0.005 and off[0.5] > 4 * off[e_eff]

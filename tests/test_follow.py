@@ -1,4 +1,4 @@
-"""Following two common points from the previous step (edem.kernels._follow) instead of the seed's test.
+"""Following two common points from the previous step (edem.follow._follow) instead of the seed's test.
 
 Whenever the follow accepts, the seed's test at the same configuration finds exactly two common points
 (not containment) and the same two, to round-off; where the boundaries meet in four points the follow
@@ -10,9 +10,9 @@ import math
 
 import numpy as np
 
-from edem import kernels
+from edem import follow, geometry, pencil
 
-from .test_kernels import TOL, random_body, random_pairs
+from .test_kernels import random_body, random_pairs
 
 
 def _local(centre, angle, point):
@@ -23,16 +23,16 @@ def _local(centre, angle, point):
 
 
 def _seed(ci, ti, ai, bi, cj, tj, aj, bj):
-    return kernels.seed_points(ci[0], ci[1], math.cos(ti), math.sin(ti), ai, bi, cj[0], cj[1], math.cos(tj),
-                               math.sin(tj), aj, bj, TOL)
+    return pencil.seed_points(ci[0], ci[1], math.cos(ti), math.sin(ti), ai, bi, cj[0], cj[1], math.cos(tj),
+                              math.sin(tj), aj, bj, False)[:3]
 
 
 def _follow(ci, ti, ai, bi, cj, tj, aj, bj, guess):
-    """kernels.follow for bodies given by centre and angle; guess and result in i's frame."""
+    """follow.follow for bodies given by centre and angle; guess and result in i's frame."""
     ox, oy = _local(ci, ti, cj)
     scale = max(ai, bi, aj, bj)
-    return kernels.follow(ai, bi, 1.0 / ai ** 2, 1.0 / bi ** 2, ox, oy, math.cos(tj - ti), math.sin(tj - ti),
-                          aj, bj, 1.0 / aj ** 2, 1.0 / bj ** 2, guess, scale, TOL[kernels.T_MERGE])
+    return follow.follow(ai, bi, 1.0 / ai ** 2, 1.0 / bi ** 2, ox, oy, math.cos(tj - ti), math.sin(tj - ti),
+                         aj, bj, 1.0 / aj ** 2, 1.0 / bj ** 2, guess, scale)
 
 
 def _support_point(a, b, t, ux, uy):
@@ -75,8 +75,8 @@ def _moved(rng, pairs, step):
         if npts != 2 or contained:
             continue
         scale = max(ai, bi, aj, bj)
-        depth = kernels.pair_contact(ci[0], ci[1], math.cos(ti), math.sin(ti), ai, bi, cj[0], cj[1],
-                                     math.cos(tj), math.sin(tj), aj, bj, TOL)[5]
+        depth = geometry.pair_contact(ci[0], ci[1], math.cos(ti), math.sin(ti), ai, bi, cj[0], cj[1],
+                                      math.cos(tj), math.sin(tj), aj, bj, True)[5]
         move = step(scale, depth)
         yield ((ci, ti, ai, bi, cj, tj, aj, bj), cj + move * rng.normal(size=2),
                tj + move / scale * rng.normal(), _local(ci, ti, pts[0:2]) + _local(ci, ti, pts[2:4]))

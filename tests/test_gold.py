@@ -5,8 +5,8 @@ import os
 from types import SimpleNamespace
 
 from edem.case import load_case
-from validation import gold
-from validation.catalog import seed_case_paths
+from edem_validation import gold
+from edem_validation.catalog import seed_case_paths
 
 
 def test_core_matches_gold():

@@ -9,6 +9,7 @@ import pytest
 
 from edem import guards
 from edem.cli import main
+from edem.engines import load, parse_engine
 from edem.errors import CaseError, EdemError, SimulationBlowUp
 from edem.fast import run_fast
 from edem.output import TrajectoryRecorder
@@ -33,12 +34,13 @@ def _circle(**kw):
 
 @pytest.mark.parametrize("e", [1e-3, 1e-4, 1e-8])
 def test_default_dt_below_the_stability_limit_for_tiny_restitution(e):
-    """T_c/50 crossed the limit at e ≈ 1e-3; T_c/(50·max(1, 2ζ)) stays at ≈ 3 % of it."""
+    """T_c/50 crosses the limit 2(√(1+16ζ²) − 4ζ)/ω ≈ 1/(4ζω) at ζ ≈ 4; T_c/(50·max(1, 2ζ)) stays at
+    π/25 ≈ 13 % of it whatever e."""
     case = _circle(restitution=e)
     ratio = default_dt(case) / stability_limit(case)
     print(f"e = {e:g}: zeta = {worst_damping_ratio(case):.4g}, default dt / limit = {ratio:.4f}, "
           f"T_c/50 / limit = {contact_time(case) / 50 / stability_limit(case):.3f}")
-    assert ratio < 0.035
+    assert ratio < 0.13
 
 
 def test_near_plastic_drop_lands_once():
@@ -81,9 +83,10 @@ def test_default_dt_capped_by_duration_and_sampling():
 
 def test_accuracy_limit_and_expected_error():
     """The first-impact restitution of a gravity-free circle at dt against the 1-DOF prediction, which
-    bounds it over the contact's phase in the step; at the limit T_c/10 it is a few per cent for e = 0.8."""
+    bounds it over the contact's phase in the step: at T_c/50, T_c/10 (the accuracy limit: a few per cent),
+    T_c/5 and just below the stability limit (T_c/2.11 for e = 0.8, T_c/3.85 for e = 0.5)."""
     rows = []
-    for e, steps in ((0.8, 50), (0.8, 10), (0.5, 10), (0.5, 5), (0.5, 2.2)):
+    for e, steps in ((0.8, 50), (0.8, 10), (0.8, 5), (0.8, 2.2), (0.5, 50), (0.5, 10), (0.5, 5), (0.5, 4)):
         probe = _circle(restitution=e, gravity=(0.0, 0.0), velocity=(0.0, -1.0), height=0.001, duration=0.01)
         dt = contact_time(probe) / steps
         case = _circle(restitution=e, gravity=(0.0, 0.0), velocity=(0.0, -1.0), height=0.001, duration=0.01,
@@ -92,10 +95,11 @@ def test_accuracy_limit_and_expected_error():
         got = -impact["post"]["vy"] / impact["pre"]["vy"]
         bound = guards.expected_error(case, dt)
         rows.append((e, steps, got / e - 1.0, bound))
-        print(f"e = {e}, dt = T_c/{steps}: measured {got:.4f} ({got / e - 1:+.1%}), "
-              f"predicted up to {bound:.1%}")
+        print(f"e = {e}, dt = T_c/{steps}: measured {got:.5f} ({got / e - 1:+.2%}), "
+              f"predicted up to {bound:.2%}")
     assert all(abs(err) <= bound + 1e-3 for _, _, err, bound in rows)
-    assert rows[1][3] < 0.05 and rows[4][3] > 0.4  # near the limit: 40 % and more
+    assert rows[1][3] < 0.05 and rows[5][3] < 0.05  # at the accuracy limit
+    assert rows[3][3] > 0.4 and rows[7][3] > 0.4  # near the stability limit: 40 % and more
 
 
 def test_verlet_restitution_converges_to_the_target():
@@ -208,12 +212,12 @@ def test_budget_counts_polygon_vertices():
 
     ellipse = one_body_case(duration=0.12)
     with pytest.raises(CaseError, match="1000 per step") as exc:
-        guards.preflight(ellipse, "pymunk", 1000, limit=1e6)
+        guards.preflight(ellipse, load("pymunk"), 1000, limit=1e6)
     print(exc.value)
     assert "--engine: the run would take" in str(exc.value)
-    guards.preflight(case, "pymunk", 1000, limit=1e6)  # a circle is one body whatever N
-    with pytest.raises(EdemError, match="pymunk:1024"):
-        guards.preflight(ellipse, "pymunk", 20000)
+    guards.preflight(case, load("pymunk"), 1000, limit=1e6)  # a circle is one body whatever N
+    with pytest.raises(EdemError, match="exceeds the largest resolution, pymunk:1024"):
+        parse_engine("pymunk:20000")
 
 
 def test_progress_line(monkeypatch, capsys):
@@ -268,3 +272,26 @@ def test_trajectory_size_is_bounded_in_every_engine(engine, tmp_path, capsys):
     print(status, err.strip())
     assert status == 2 and ": output_interval: the trajectory would hold 3e+11 rows" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_progress_line_in_pymunk_and_in_validate_logs(monkeypatch, capsys):
+    """pymunk's own time loop prints the same progress line; `edem validate` with stderr not a terminal (a
+    CI log) prints a plain line every LOG_EVERY seconds instead of a redrawn bar."""
+    from edem_reference.pymunk_engine import run as run_pymunk
+    from edem_validation import runner
+
+    monkeypatch.setattr(guards, "PROGRESS_FIRST", 0.0)
+    monkeypatch.setattr(guards, "PROGRESS_EVERY", 0.0)
+    run_pymunk(_circle(duration=0.002), 16)
+    err = capsys.readouterr().err
+    print(err.splitlines()[-1])
+    assert "steps/s" in err and "ETA" in err and "of 0.002 s" in err
+    monkeypatch.setattr(runner, "LOG_EVERY", 0.0)
+    bar = runner._progress(3)
+    for _ in range(3):
+        bar.update()
+    bar.close()
+    lines = capsys.readouterr().err.splitlines()
+    print(lines)
+    assert lines == [line for line in lines if line.startswith("edem validate: ")]
+    assert lines[0].startswith("edem validate: 1 of 3 runs done") and len(lines) == 2

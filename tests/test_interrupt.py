@@ -46,12 +46,31 @@ def wait_for(predicate, timeout: float) -> float | None:
     return None
 
 
+STARTED: list[int] = []
+"""Process groups this module started: killed after each test, so a failing test leaves none behind."""
+
+
+@pytest.fixture(autouse=True)
+def _no_leftovers():
+    yield
+    while STARTED:
+        pgid = STARTED.pop()
+        if group(pgid):
+            print(f"killing the leftover process group {pgid}: {group(pgid)}")
+            try:
+                os.killpg(pgid, signal.SIGKILL)
+            except ProcessLookupError:  # it ended meanwhile
+                pass
+
+
 def start(argv, tmp_path):
     """``edem ARGV`` in its own session (process group) with its own temporary directory."""
     env = dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
     (tmp_path / "tmp").mkdir(exist_ok=True)
-    return subprocess.Popen([EDEM, *argv], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+    proc = subprocess.Popen([EDEM, *argv], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
+    STARTED.append(proc.pid)
+    return proc
 
 
 def interrupt(proc, sig=signal.SIGINT) -> tuple[float, str]:

@@ -1,9 +1,11 @@
-"""The compiled kernels and the neighbour search against the reference path.
+"""The compiled time loop and the neighbour search against the reference loop.
 
-Contact geometry, wall contacts and forces agree with edem.pencil / edem.geometry / edem.simulate to
-round-off on random configurations; a small mass model gives the same trajectories, impacts and energies;
-the cell list finds exactly the brute-force pairs; a run without walls and gravity conserves momentum; a
-1000-body pour loses no body through a wall. Each test prints its worst deviation before it asserts.
+Both run the same compiled seed's test, geometry and force law; what the kernels add (the separation test
+and the followed pair, the neighbour lists, the contact lists with the springs) agrees with the reference
+loop's per-pair seed's test and dictionary of contacts: a new pair's geometry exactly, forces to 1e-11;
+a small mass model gives the same trajectories, impacts and energies; the cell list finds exactly the
+brute-force pairs; a run without walls and gravity conserves momentum; a 1000-body pour loses no body
+through a wall. Each test prints its worst deviation before it asserts.
 """
 
 import dataclasses
@@ -12,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from edem import geometry, kernels, pencil, shapes
+from edem import follow, geometry, pencil, shapes
 from edem.case import Body, Case, ContactLaw, Wall, case_from_dict, load_case
 from edem.errors import SimulationBlowUp
 from edem.fast import System, run_fast
@@ -20,13 +22,9 @@ from edem.neighbors import VerletLists
 from edem.observables import angular_momentum, linear_momentum
 from edem.simulate import ContactForces, run
 from edem.state import State
-from validation.make_mass_cases import body_dicts, lattice
+from edem_validation.make_mass_cases import body_dicts, lattice
 
 from .conftest import ROOT
-
-TOL = kernels.tolerances()
-
-from .test_pencil import CUBIC_CASES, from_roots  # noqa: E402
 
 
 def random_body(rng, circle_share=0.2, max_ratio=5.0):
@@ -52,33 +50,18 @@ def random_pairs(n, seed=1):
         yield ci, ti, ai, bi, cj, tj, aj, bj
 
 
-def test_seed_points_match_pencil():
-    """Count, containment and common points of the seed's test, kernel against edem.pencil."""
-    worst, count = 0.0, 0
-    for ci, ti, ai, bi, cj, tj, aj, bj in random_pairs(3000):
-        ref = pencil.seed_contact(ci, ti, ai, bi, cj, tj, aj, bj)
-        npts, contained, pts = kernels.seed_points(ci[0], ci[1], math.cos(ti), math.sin(ti), ai, bi, cj[0],
-                                                   cj[1], math.cos(tj), math.sin(tj), aj, bj, TOL)
-        assert (npts, contained) == (len(ref.points), ref.contained), (ci, ti, ai, bi, cj, tj, aj, bj)
-        if npts:  # as sets: on a circle the order of a line's two points is a sign of round-off
-            got = np.array(pts[:2 * npts]).reshape(-1, 1, 2)
-            apart = np.abs(got - ref.points[None]).max(axis=2)
-            gap = max(apart.min(axis=0).max(), apart.min(axis=1).max())
-            worst = max(worst, float(gap) / max(ai, bi, aj, bj))
-            count += 1
-    print(f"{count} pairs with common points: worst point deviation {worst:.2e} of the largest semi-axis")
-    assert worst < 1e-9
-
-
-def test_pair_contact_matches_geometry():
-    """Normal, point and depth of every pair (circle, ellipse, mixed), kernel against edem.geometry."""
+def test_time_loop_pair_step_matches_geometry():
+    """Normal, point and depth of every pair (circle, ellipse, mixed) as the time loop settles a pair seen for
+    the first time (separation test from the centre line, then the seed's test: edem.follow.pair_step)
+    against the reference loop's edem.geometry.pair_geometry."""
     worst = {"normal": 0.0, "point": 0.0, "depth": 0.0}
     found = 0
     for ci, ti, ai, bi, cj, tj, aj, bj in random_pairs(3000, seed=2):
         ref = geometry.pair_geometry(ci, ti, ai, bi, cj, tj, aj, bj)
-        hit, nx, ny, px, py, depth = kernels.pair_contact(ci[0], ci[1], math.cos(ti), math.sin(ti), ai, bi,
-                                                          cj[0], cj[1], math.cos(tj), math.sin(tj), aj, bj,
-                                                          TOL)
+        inverse = (1.0 / ai ** 2, 1.0 / bi ** 2, 1.0 / aj ** 2, 1.0 / bj ** 2)
+        hit, nx, ny, px, py, depth = follow.pair_step(
+            ci[0], ci[1], math.cos(ti), math.sin(ti), ai, bi, cj[0], cj[1], math.cos(tj), math.sin(tj), aj,
+            bj, False, follow.NOTHING, (0.0,) * 8, inverse)[:6]
         assert hit == (ref is not None), (ci, ti, ai, bi, cj, tj, aj, bj)
         if hit:
             scale = max(ai, bi, aj, bj)
@@ -88,72 +71,16 @@ def test_pair_contact_matches_geometry():
             worst["depth"] = max(worst["depth"], abs(depth - ref.depth) / scale)
     print(f"{found} contacts; worst deviations: normal {worst['normal']:.2e}, point {worst['point']:.2e} and "
           f"depth {worst['depth']:.2e} of the largest semi-axis")
-    assert max(worst.values()) < 1e-9
-
-
-def test_cubic_roots_match_pencil():
-    rng = np.random.default_rng(3)
-    worst = 0.0
-    for _ in range(3000):
-        t = rng.normal(size=4) * 10.0 ** rng.uniform(-3, 3, 4)
-        ref = pencil.real_roots_cubic(*t)
-        count, *roots = kernels.cubic_roots(*t, TOL)
-        assert count == len(ref)
-        if count:
-            worst = max(worst, max(abs(x - y) / max(1.0, abs(y)) for x, y in zip(roots, ref, strict=False)))
-    print(f"worst root deviation {worst:.2e}")
-    assert worst < 1e-9
-
-
-@pytest.mark.parametrize("name,roots,count", CUBIC_CASES, ids=[c[0] for c in CUBIC_CASES])
-def test_cubic_roots_match_pencil_on_constructed_cubics(name, roots, count):
-    """Double, near-double, triple and near-real roots: the kernel returns as many roots as edem.pencil, equal
-    to within what such a root is determined to (√ε of the roots' size for a double root, ∛ε for a triple)."""
-    coefs = from_roots(roots)
-    ref = pencil.real_roots_cubic(*coefs)
-    got, *values = kernels.cubic_roots(*coefs, TOL)
-    print(name, "pencil:", ref, "kernel:", values[:got])
-    assert got == len(ref) == count
-    tol = 2e-5 if name == "triple" else 3e-8
-    assert np.allclose(values[:got], ref, rtol=0.0, atol=tol * max(abs(r) for r in ref))
+    assert max(worst.values()) == 0.0
 
 
 @pytest.mark.parametrize("a,b", [(0.01, 0.01), (0.02, 0.01)])
 def test_identical_concentric_bodies_are_contained(a, b):
-    """Identical bodies at the same centre: containment with no points in both (their pencil has the
-    ellipse itself as a member, whose "lines" would give spurious points)."""
+    """Identical bodies at the same centre: containment with no points (their pencil has the ellipse itself
+    as a member, whose "lines" would give spurious points)."""
     ref = pencil.seed_contact((0.0, 0.0), 0.3, a, b, (0.0, 0.0), 0.3, a, b)
-    npts, contained, _ = kernels.seed_points(0.0, 0.0, math.cos(0.3), math.sin(0.3), a, b, 0.0, 0.0,
-                                             math.cos(0.3), math.sin(0.3), a, b, TOL)
-    print("pencil:", ref.status, ref.contained, len(ref.points), "kernel:", npts, contained)
-    assert (npts, contained) == (len(ref.points), ref.contained) == (0, True)
-
-
-def test_wall_contacts_match_geometry():
-    rng = np.random.default_rng(4)
-    worst, hits = 0.0, 0
-    for k in range(2000):
-        code = k % 3
-        a, b = random_body(rng, circle_share=0.0)
-        if code == shapes.CIRCLE:
-            b = a
-        angle = rng.uniform(0.0, 2.0 * math.pi)
-        normal = rng.normal(size=2)
-        normal /= math.hypot(*normal)
-        centre = rng.uniform(-0.05, 0.05, 2)
-        point = centre - normal * rng.uniform(0.0, 1.2) * shapes.bounding_radius(code, a, b)
-        ref = {g.feature: g for g in geometry.wall_geometry(code, a, b, centre, angle, point, normal)}
-        for feature in range(4 if code == shapes.RECTANGLE else 1):
-            depth, px, py = kernels.wall_contact(code, a, b, centre[0], centre[1], math.cos(angle),
-                                                 math.sin(angle), point[0], point[1], normal[0], normal[1],
-                                                 feature)
-            assert (depth > 0.0) == (feature in ref)
-            if feature in ref:
-                hits += 1
-                g = ref[feature]
-                worst = max(worst, abs(depth - g.depth) / a, float(np.abs([px, py] - g.point).max()) / a)
-    print(f"{hits} wall contacts: worst deviation {worst:.2e} of a")
-    assert worst < 1e-12
+    print("pencil:", ref.status, ref.contained, len(ref.points))
+    assert (len(ref.points), ref.contained) == (0, True)
 
 
 def overlapping_case(n=40, friction=0.5, seed=5):

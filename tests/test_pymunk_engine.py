@@ -13,8 +13,8 @@ import pytest
 from edem.case import case_from_dict, load_case
 from edem.engines import run_engine
 from edem.errors import EngineRefusal
-from reference.pymunk_engine import build, run
-from validation.catalog import seed_case_paths
+from edem_reference.pymunk_engine import build, run
+from edem_validation.catalog import seed_case_paths
 
 CASES = seed_case_paths()
 A, B, DENSITY = 0.014142135623730952, 0.0070710678118654745, 2650.0  # a/b = 2, the area of a 1 cm circle

@@ -14,7 +14,7 @@ from edem import engines
 from edem.cli import main as edem
 from edem.errors import EdemError
 from edem.safety import MARKER, check_out, write_marker
-from validation import report
+from edem_validation import report
 
 from .conftest import ROOT
 from .test_case_errors import GOOD
@@ -152,12 +152,12 @@ def legacy_report(folder):
 
 
 def test_validate_refuses_a_report_folder_with_a_foreign_file(tmp_path, capsys, monkeypatch):
-    import validation.command
+    import edem_validation.command
 
     def no_jobs(*args, **kwargs):
         raise AssertionError("jobs started before --out was checked")
 
-    monkeypatch.setattr(validation.command, "run_jobs", no_jobs)
+    monkeypatch.setattr(edem_validation.command, "run_jobs", no_jobs)
     rep = tmp_path / "rep"
     legacy_report(rep)
     (rep / "thesis.tex").write_text("mine")

@@ -4,9 +4,13 @@ import math
 
 import pytest
 
+from edem.case import load_case
 from edem.errors import SimulationBlowUp
+from edem.fast import run_fast
 from edem.simulate import run
 from edem.timestep import contact_time, default_dt, omega_max, stability_limit
+
+from .conftest import ROOT
 
 
 def test_omega_max_includes_rotation(make_case):
@@ -28,15 +32,63 @@ def test_stiffer_tangential_spring_shortens_dt(make_case):
     assert default_dt(make_case(kt_ratio=10.0)) < default_dt(make_case(kt_ratio=1.0)) / 3
 
 
-@pytest.mark.parametrize("factor,blows_up", [(0.9, False), (2.0, True)])
-def test_stability_limit_is_where_runs_blow_up(make_case, factor, blows_up):
-    """A stiff frictionless circle resting on a floor: stable just below the limit, blown up above it."""
+@pytest.mark.parametrize("factor,outcome", [(0.9, "rests"), (2.0, "chatters"), (3.0, "blows up")])
+def test_stability_limit_is_where_runs_blow_up(make_case, factor, outcome):
+    """A stiff frictionless circle resting on a floor: it rests just below the limit 2(√(1+16ζ²) − 4ζ)/ω.
+    Above it the linear map has an eigenvalue below −1 (−3.1 at twice the limit), a mode alternating every
+    step, which the clipped force (F ≥ 0) bounds: the contact opens and closes (5 episodes at 2×, the circle
+    lifted 0.14 mm) instead of blowing up. Past 2/ω (2.45× here), where the spring alone is unstable, the
+    energy grows and the run stops."""
     case = make_case(shape="circle", a=0.01, height=0.0, duration=0.02, restitution=0.5, kt_ratio=1e-6)
     dt = factor * stability_limit(case)
     print(f"limit {stability_limit(case):.4g} s, running at {factor} x the limit")
-    if blows_up:
+    if outcome == "blows up":
         with pytest.raises(SimulationBlowUp, match="energy grew|non-finite"):
             run(case, dt=dt)
-    else:
-        result = run(case, dt=dt)
-        assert abs(result.final[0]["y"] - 0.01) < 1e-3
+        return
+    result = run(case, dt=dt)
+    print(f"{len(result.impacts)} contact episodes, final y {result.final[0]['y']:.6f} m")
+    assert abs(result.final[0]["y"] - 0.01) < 1e-3
+    assert (len(result.impacts) == 1) == (outcome == "rests")
+
+
+@pytest.mark.parametrize("body", [
+    "circle",
+    "untilted",
+    pytest.param("tilted", marks=pytest.mark.xfail(strict=True, reason=(
+        "fitted order 1.09: the ellipse turns during the contact and an O(dt) error of the rotation's "
+        "coupling is left (issue 11)"))),
+])
+def test_damped_contact_is_second_order_in_dt(body):
+    """validation's edem-dt families (e = 0.8 on a frictionless floor, gravity off, dt = T_c/s, s = 10 … 200
+    against T_c/2000) on its a/b = 2 ellipse at 30° ("tilted"), at 0° and on the equal-area circle: the first
+    impact's restitution error falls as dt², fitted order ≥ 1.8 (1.00 with the dashpot on the half-step
+    velocity). Measured: circle 2.13, untilted 2.22, tilted 1.09."""
+    from edem.engines import run_engine
+    from edem_validation import families, metrics
+
+    family = next(f for f in families.FAMILIES if f.name == "edem-dt-turning")  # the seed as it is given
+    seed = load_case(ROOT / "validation" / "cases" / f"{family.case}.toml")
+    seed = {"circle": families.equal_area_circles(seed), "untilted": families.tilted(seed, 0.0),
+            "tilted": seed}[body]
+    _, members = family.jobs(seed)
+    measured = {value: metrics.extract(case, run_engine(spec, case), family.groups)[family.metric]
+                for value, spec, case in members}
+    result = families.evaluate_family(family, {v: ("ok", measured[v]) for v in family.values},
+                                      measured[family.reference_value], "T_c/2000")
+    print(f"{body}: {result.message}")
+    for row in result.rows:
+        print(f"T_c/{row['value']}: {row['metric']:.7f} (error {row['error']:.2e})")
+    assert result.order >= 1.8 and result.status == "pass"
+
+
+def test_circle_rebound_within_a_thousandth_of_e_at_the_default_dt(make_case):
+    """Issue 11's new user: a circle dropped at 1.4 m/s on a floor, e = 0.5, k = 1e9, the default dt
+    (T_c/50): vy⁺/v0 within 0.1 % of e (0.49689, −0.6 %, with the half-step dashpot)."""
+    case = make_case(shape="circle", a=0.01, height=1e-4, velocity=(0.0, -1.4), stiffness=1e9,
+                     restitution=0.5, duration=0.002)
+    impact = run_fast(case).impacts[0]
+    ratio = -impact["post"]["vy"] / impact["pre"]["vy"]
+    print(f"dt = T_c/{contact_time(case) / default_dt(case):.3g}: vy+/v0 = {ratio:.6f} "
+          f"({ratio / 0.5 - 1:+.4%})")
+    assert ratio == pytest.approx(0.5, rel=1e-3)

@@ -11,8 +11,8 @@ import pytest
 from edem.case import load_case
 from edem.cli import main as edem
 from edem.errors import EngineMissing, EngineRefusal, SimulationBlowUp
-from validation import families, mass_models, metrics, report
-from validation.runner import Job, run_jobs
+from edem_validation import families, mass_models, metrics, report
+from edem_validation.runner import Job, run_jobs
 
 CASES = Path(__file__).resolve().parents[1] / "validation" / "cases"
 SMALL = ["--cases", "collide_headon", "--engines", "edem,analytic", "--workers", "1"]
@@ -38,7 +38,7 @@ def test_quick_run_end_to_end(tmp_path, capsys):
     html = (folder / "index.html").read_text()
     assert "data:image/png;base64," in html and "src='plots/" not in html   # self-contained
     text = (folder / "index.md").read_text()
-    for word in ("commit", "Chipmunk", "YADE", "k_n (N/m per m)", "## Claims", "## Convergence"):
+    for word in ("commit", "Chipmunk", "YADE", "N/m per m", "## Claims", "## Convergence"):
         assert word in text, word
     assert "missing" not in (folder / "results.csv").read_text().split("\n", 1)[1]
 
@@ -57,7 +57,7 @@ def test_wrong_core_value_fails_and_names_the_check(tmp_path, capsys, monkeypatc
     assert validate(tmp_path, *SMALL) == 1
     err = capsys.readouterr().err
     print(err)
-    assert "FAIL collide_headon body0_vx [edem]: value -0.83" in err
+    assert "FAIL collide_headon body0_vx [edem]: value -0.84" in err   # -0.8 × 1.05
     assert "reference -0.8 (analytic" in err and "tolerance rtol 0.002" in err
     assert "body1_vx" not in err
 
@@ -100,10 +100,10 @@ def test_failed_sanity_check_fails_and_names_the_metric(tmp_path, capsys, monkey
 
 def test_tolerance_scale_tightens_to_failure(tmp_path, capsys):
     assert validate(tmp_path, *SMALL) == 0
-    assert validate(tmp_path, *SMALL, "--tolerance-scale", "1e-3") == 1
+    assert validate(tmp_path, *SMALL, "--tolerance-scale", "1e-5") == 1   # the core is 2e-7 off there
     err = capsys.readouterr().err
     print(err)
-    assert "FAIL collide_headon body0_vx [edem]" in err and "rtol 2e-06" in err
+    assert "FAIL collide_headon body0_vx [edem]" in err and "rtol 2e-08" in err
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -156,7 +156,7 @@ def test_bad_out_and_dask_exit_2(tmp_path, capsys):
 
 
 def _pymunk_raises(monkeypatch, exc):
-    import reference.pymunk_engine as engine
+    import edem_reference.pymunk_engine as engine
 
     def run(case, resolution=64, **kw):
         raise exc
@@ -249,10 +249,10 @@ def test_dask_runs_agree_with_serial():
 
 
 def test_progress_bar_only_on_a_terminal():
-    from validation.runner import _progress
+    from edem_validation.runner import _LogProgress, _progress
 
     bar = _progress(3)
-    assert bar.disable   # pytest captures stderr: not a TTY
+    assert isinstance(bar, _LogProgress)   # pytest captures stderr: not a TTY, so plain lines, no bar
     bar.close()
 
 
@@ -272,8 +272,8 @@ def test_core_checked_against_yade_levelset_where_it_had_no_reference():
     """bounce2, durations, the circle's and the ellipse's roll: the core's rows take yade-levelset as their
     reference (its row is shown as the reference); the chaotic rest poses keep the core; without yade-levelset
     among the engines the core is its own reference again."""
-    from validation.command import own_reference
-    from validation.compare import load_tolerances
+    from edem_validation.command import own_reference
+    from edem_validation.compare import load_tolerances
 
     tol = load_tolerances()
     label = "yade-levelset:40"

@@ -14,8 +14,8 @@ from edem.errors import EngineFailure, EngineMissing, EngineRefusal
 from edem.restitution import clipped_duration, damping_ratio
 from edem.shapes import Shape
 from edem.timestep import default_dt
-from reference.yade_engine import run_circle, run_clump
-from validation.catalog import seed_case_paths
+from edem_reference.yade_engine import run_circle, run_clump
+from edem_validation.catalog import seed_case_paths
 
 CASES = seed_case_paths()
 CIRCLE = Shape("circle", 0.01, 0.01)

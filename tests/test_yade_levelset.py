@@ -18,8 +18,8 @@ from edem.case import Body, Case, ContactLaw, Wall
 from edem.engines import run_engine
 from edem.errors import EngineRefusal
 from edem.shapes import Shape
-from reference.impact_theory import ellipse_floor_drop
-from reference.yade_levelset import DEFAULT_RESOLUTION, ellipse_distance, level_set, run
+from edem_reference.impact_theory import ellipse_floor_drop
+from edem_reference.yade_levelset import DEFAULT_RESOLUTION, ellipse_distance, level_set, run
 
 from .conftest import ROOT
 from .test_case_errors import GOOD as CASE_TEXT

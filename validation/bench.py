@@ -1,6 +1,6 @@
 """``edem bench``: throughput of the core against YADE and pymunk on the same settled bed.
 
-The scene: N polydisperse bodies (the mass-model cases' grains, :mod:`validation.make_mass_cases`: √(ab)
+The scene: N polydisperse bodies (the mass-model cases' grains, :mod:`edem_validation.make_mass_cases`: √(ab)
 4–6 mm, quartz, ellipses a/b 1.2–2.5, circles of the same areas) at rest in a box under gravity, the bed
 about 20 grains deep and 0.5 m wide per 1000 bodies. The core pours a tile of TILE bodies from a lattice
 and lets it settle once (cached in out/bench_states/); the bed of N bodies is N/TILE copies side by side
@@ -11,8 +11,8 @@ process with one thread (OMP_NUM_THREADS = NUMBA_NUM_THREADS = 1).
 
 Engines: ``edem-ellipse``, ``edem-circle`` (the core's kernels, :class:`edem.fast.System`), ``yade-circle``,
 ``yade-clump`` (5-sphere clumps of the ellipses, reference/yade_bench_worker.py in Debian's python3),
-``pymunk-circle``, ``pymunk-32gon`` (:func:`reference.pymunk_engine.build`, with pymunk's own product rule
-for restitution and friction instead of the per-contact Python callback, and pymunk's default 10 solver
+``pymunk-circle``, ``pymunk-32gon`` (:func:`edem_reference.pymunk_engine.build`, with pymunk's own product
+rule for restitution and friction instead of the per-contact Python callback, and pymunk's default 10 solver
 iterations). pymunk has no stiffness: its contacts are impulses.
 
 YADE's clumps lie inside the ellipses they stand for: they first re-settle for RESETTLE s with YADE's
@@ -43,9 +43,13 @@ from pathlib import Path
 
 import numpy as np
 
+import edem_reference
+from edem.errors import EdemError
 from edem.safety import check_out, child_guard, owned_prefix, staged
 
 ROOT = Path(__file__).resolve().parents[1]
+YADE_WORKER = Path(edem_reference.__file__).with_name("yade_bench_worker.py")
+"""Run by Debian's python3 as a script (it imports nothing of edem)."""
 ENGINES = {  # name: (scene shape, worker)
     "edem-ellipse": ("ellipse", "edem"),
     "edem-circle": ("circle", "edem"),
@@ -97,7 +101,7 @@ def _case(shape_rows: list[dict], width: float, duration: float = SETTLE, check:
     """A case of the bed: through the loader (``check``) or built directly (a composed bed's tiles touch)."""
     from edem.case import Body, Case, ContactLaw, Wall, case_from_dict
     from edem.shapes import Shape
-    from validation.make_mass_cases import body_dicts
+    from edem_validation.make_mass_cases import body_dicts
 
     if check:
         return case_from_dict({"name": "bench", "duration": duration, "contact": dict(CONTACT),
@@ -112,7 +116,7 @@ def _case(shape_rows: list[dict], width: float, duration: float = SETTLE, check:
 
 def _tile(n: int, shape: str, cache: Path) -> list[dict]:
     """``n`` bodies poured into a box TILE_WIDTH·n/TILE wide and settled for SETTLE s with the core."""
-    from validation.make_mass_cases import lattice
+    from edem_validation.make_mass_cases import lattice
 
     width = TILE_WIDTH * n / TILE
     rows = lattice(21, n, shape, 0.0, width, 0.0)
@@ -172,7 +176,7 @@ def bench_dt() -> float:
     """The common dt: the core's default (T_c/50 of the stiffest mode, which depends on the bodies' sizes
     and masses only) for a tile of ellipses and of circles, the smaller."""
     from edem.timestep import default_dt
-    from validation.make_mass_cases import lattice
+    from edem_validation.make_mass_cases import lattice
 
     return min(default_dt(_case(lattice(21, TILE, shape, 0.0, TILE_WIDTH, 0.0), TILE_WIDTH, check=False))
                for shape in ("ellipse", "circle"))
@@ -216,7 +220,7 @@ def _pymunk_worker(scene_path: Path, polygon: int) -> dict:
         import pymunk
     except ImportError:
         raise SystemExit(EXIT_MISSING) from None
-    from reference.pymunk_engine import build
+    from edem_reference.pymunk_engine import build
 
     spec = json.loads(scene_path.read_text())
     rows = [{"shape": spec["bodies"]["shape"], "a": a, "b": b, "density": spec["bodies"]["density"], "x": x,
@@ -249,7 +253,7 @@ def _pymunk_worker(scene_path: Path, polygon: int) -> dict:
 
 
 def worker(argv: list[str]) -> int:
-    """``python -m validation.bench ENGINE SCENE.json RESULT.json``: time one engine (edem or pymunk)."""
+    """``python -m edem_validation.bench ENGINE SCENE.json RESULT.json``: time one engine (edem or pymunk)."""
     engine, scene_path, out_path = argv
     kind = ENGINES[engine][1]
     result = _edem_worker(Path(scene_path)) if kind == "edem" else _pymunk_worker(
@@ -275,10 +279,10 @@ def run_worker(engine: str, scene_path: Path, workdir: Path) -> dict:
         yade_py = _yade_python()
         if yade_py is None:
             return {"status": "missing", "message": "YADE is not installed (apt-get install yade)"}
-        command = ["/usr/bin/python3", "-I", str(ROOT / "reference" / "yade_bench_worker.py"),
-                   str(scene_path), str(out), yade_py, "circle" if shape == "circle" else "clump"]
+        command = ["/usr/bin/python3", "-I", str(YADE_WORKER), str(scene_path), str(out), yade_py,
+                   "circle" if shape == "circle" else "clump"]
     else:
-        command = [sys.executable, "-m", "validation.bench", engine, str(scene_path), str(out)]
+        command = [sys.executable, "-m", "edem_validation.bench", engine, str(scene_path), str(out)]
     start = time.perf_counter()
     try:
         proc = subprocess.run(command, env=env, cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT,
@@ -305,8 +309,7 @@ def _sizes(args) -> list[int]:
         except ValueError:
             sizes = []
         if not sizes or min(sizes) < 2:
-            raise SystemExit(f"edem bench: error: --sizes takes comma-separated integers >= 2, "
-                             f"got {args.sizes!r}")
+            raise EdemError(f"--sizes: takes comma-separated integers >= 2, got {args.sizes!r}")
         return sizes
     return list(QUICK_SIZES if args.quick else CORE_SIZES)
 
@@ -317,7 +320,7 @@ def _engines(args) -> list[str]:
     names = [e.strip() for e in args.engines.split(",") if e.strip()]
     unknown = [e for e in names if e not in ENGINES]
     if unknown:
-        raise SystemExit(f"edem bench: error: unknown engines {unknown} (known: {', '.join(ENGINES)})")
+        raise EdemError(f"--engines: unknown engines {unknown} (known: {', '.join(ENGINES)})")
     return names
 
 
@@ -384,7 +387,7 @@ def _fmt(value, digits=3) -> str:
 def table(report: dict) -> str:
     """The Markdown report: the table, the exponents and the targets."""
     machine = report["machine"]
-    from validation.revision import revision_text
+    from edem_validation.revision import revision_text
 
     lines = [f"# `edem bench` ({report['date']})", "", f"Command: `{report['command']}`  ",
              f"Commit: {revision_text(report)}  ",
@@ -454,7 +457,7 @@ def main(args) -> int:
     sizes, engines = _sizes(args), _engines(args)
     steps = args.steps if args.steps is not None else STEPS
     if steps < 1:
-        raise SystemExit("edem bench: error: --steps must be at least 1")
+        raise EdemError(f"--steps: must be at least 1, got {steps}")
     out = check_out(args.out, "bench", force=args.force, known=KNOWN)
     cache = ROOT / "out" / "bench_states"
     dt = bench_dt()
@@ -484,7 +487,7 @@ def main(args) -> int:
                 rows.append(result)
     options = (("sizes", args.sizes), ("engines", args.engines), ("steps", args.steps), ("out", args.out))
     command = "edem bench" + "".join(f" --{k} {v}" for k, v in options if v)
-    from validation.revision import revision
+    from edem_validation.revision import revision
 
     report = {"date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "command": command + " --quick" * args.quick,
               **revision(), "machine": _machine(), "dt": dt, "steps": steps, "warmup": WARMUP,

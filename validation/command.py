@@ -1,6 +1,7 @@
 """``edem validate``: every seed case in every engine, the convergence families, the tilt sweep and the
 seed's claims, checked against their references within ``validation/tolerances.toml``; every mass model in
-the core, each of its metrics checked by its sanity check (:mod:`validation.mass_models`); and the report.
+the core, each of its metrics checked by its sanity check (:mod:`edem_validation.mass_models`); and the
+report.
 
 Exit status: 0 when every check is within tolerance, 1 when any is not (each failure on stderr) or an engine
 is missing (unless ``--allow-missing``); bad input raises an EdemError whose message starts with the option
@@ -15,19 +16,19 @@ import os
 import platform
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
 from edem.case import load_case
-from edem.engines import engine_label, parse_engine, run_engine
+from edem.engines import engine_label, package, parse_engine, run_engine
 from edem.errors import EdemError
 from edem.safety import check_out
 from edem.timestep import default_dt
 
-from . import families, gold, mass_models, metrics, report
+from . import ensembles, families, frontier, gold, mass_models, metrics, report
 from .catalog import CASES_DIR, mass_case_paths, seed_case_paths
 from .compare import FAILING, Row, judge, load_tolerances
 from .revision import revision
@@ -62,6 +63,7 @@ class Plan:
     out: Path
     quick: bool
     levelset: str | None = None  # the label of the yade-levelset engine when it runs
+    ensembles: list = field(default_factory=list)  # the mass models' ensembles (never in --quick)
 
 
 @dataclass
@@ -75,6 +77,8 @@ class Evaluation:
     claims: list[dict]
     tilt_curves: dict | None
     header: dict
+    ensembles: list = field(default_factory=list)  # an ensembles.Comparison per ensemble and metric
+    frontier: list = field(default_factory=list)  # a frontier.Point per run of the accuracy–cost frontier
 
 
 def validated_case_paths() -> list[Path]:
@@ -129,7 +133,9 @@ def plan_run(args) -> Plan:
     tolerances = load_tolerances(args.tolerances) if args.tolerances else load_tolerances()
     names = {parse_engine(e)[0]: e for e in engines}
     levelset = names.get("yade-levelset")
-    jobs = [Job(c, "edem", ()) for c in sorted(mass_cases, key=_body_steps, reverse=True)]
+    ensemble_plan = [] if args.quick else ensembles.plan(mass_cases, names)
+    jobs = ensembles.jobs(ensemble_plan)
+    jobs += [Job(c, "edem", ()) for c in sorted(mass_cases, key=_body_steps, reverse=True)]
     rows = []
     for case in cases:
         groups = metrics.groups_for(case)
@@ -155,9 +161,16 @@ def plan_run(args) -> Plan:
         if fam.reference != "finest":
             jobs.append(Job(base, "analytic", fam.groups))
             family_jobs[fam.name]["reference"] = (base.name, "analytic")
-    tolerances.check_coverage(rows)
+    jobs += frontier.jobs(seed, names, args.quick)
+    tolerances.check_coverage([r for r in rows if checked(tolerances, r[2])])
     return Plan(cases, mass_cases, engines, _unique(jobs), tolerances, rows, chosen, family_jobs, tilt_cases,
-                workers, out, args.quick, levelset)
+                workers, out, args.quick, levelset, ensemble_plan)
+
+
+def checked(tolerances, engine: str) -> bool:
+    """Whether the engine's rows are checked: always for this project's engines, and for another package's
+    where the tolerances file names it; else they are info rows."""
+    return package(parse_engine(engine)[0]) == "edem" or tolerances.covers(engine)
 
 
 def _planned_dt(case) -> float:
@@ -261,13 +274,16 @@ class References:
 
 
 def _row(plan, refs, outcomes, measured, case, metric, engine, scale) -> Row:
-    tol = plan.tolerances.lookup(case, metric, engine)
+    tol = plan.tolerances.lookup(case, metric, engine) if checked(plan.tolerances, engine) else None
     unit = metrics.METRICS[metric].unit
     outcome = outcomes[(case, engine)]
     if outcome.status != "ok":
         return Row(case, metric, unit, engine, None, None, "", tol, outcome.status, outcome.message, scale)
-    ref, source, origin = refs.get(case, metric, tol.reference)
+    ref, source, origin = refs.get(case, metric, tol and tol.reference)
     value = measured[(case, engine)].get(metric)
+    if tol is None:  # another package's engine that the tolerances file does not name: shown, not checked
+        return Row(case, metric, unit, engine, value, ref, source, None, "info",
+                   f"not checked: another package's engine, not in {plan.tolerances.path.name}", scale)
     if origin == engine:  # the engine is its own reference here: shown, not checked
         return Row(case, metric, unit, engine, value, ref, source, None, "reference", "", scale)
     if ref is None:  # the core did not run or failed (its own rows say so): nothing to compare with
@@ -379,7 +395,7 @@ def header(plan, outcomes) -> dict:
 def evaluate(plan: Plan, results, scale: float) -> Evaluation:
     """Metrics, rows, mass-model rows, families and claims from the runs' outcomes."""
     outcomes = {o.job.key: o for o in results}
-    mass = {c.name for c in plan.mass_cases}
+    mass = {c.name for c in plan.mass_cases} | {c.name for ens in plan.ensembles for c in ens.cases}
     measured = {key: metrics.extract(o.job.case, o.result, o.job.groups,
                                      closed_form_only=key[1] == "analytic")
                 for key, o in outcomes.items() if o.status == "ok" and key[0] not in mass}
@@ -398,7 +414,8 @@ def evaluate(plan: Plan, results, scale: float) -> Evaluation:
             curves = None
     return Evaluation(plan, outcomes, measured, rows, _mass_rows(plan, outcomes),
                       _family_results(plan, outcomes, measured, refs), _claims(plan, measured), curves,
-                      header(plan, outcomes))
+                      header(plan, outcomes), ensembles.compare(plan.ensembles, outcomes),
+                      frontier.evaluate(plan, outcomes, measured, refs))
 
 
 def _fmt(v) -> str:
@@ -419,6 +436,9 @@ def failures(ev: Evaluation) -> list[str]:
         if r.status in FAILING:
             lines.append(f"{r.status.upper()} {r.case} {r.metric} [{r.engine}]: value {_fmt(r.value)} "
                          f"{r.unit}, sanity check {r.source}: {r.message}")
+    for r in ensemble_rows(ev):
+        if r.status in FAILING:
+            lines.append(f"{r.status.upper()} ensemble {r.case} {r.metric} [{r.engine}]: {r.message}")
     for f in ev.family_results:
         if f.status in FAILING:
             lines.append(f"{f.status.upper()} convergence {f.family.name}: {f.message}")
@@ -428,10 +448,15 @@ def failures(ev: Evaluation) -> list[str]:
     return lines
 
 
+def ensemble_rows(ev: Evaluation) -> list[Row]:
+    """The ensembles' checks, one row per ensemble and metric."""
+    return [c.row for c in ev.ensembles]
+
+
 def summary(ev: Evaluation) -> dict[str, int]:
     counts: dict[str, int] = {}
-    for status in [r.status for r in ev.rows + ev.mass_rows] + [f.status for f in ev.family_results] + \
-            [c["status"] for c in ev.claims]:
+    for status in [r.status for r in ev.rows + ev.mass_rows + ensemble_rows(ev)] + \
+            [f.status for f in ev.family_results] + [c["status"] for c in ev.claims]:
         counts[status] = counts.get(status, 0) + 1
     return counts
 
@@ -442,8 +467,8 @@ def main(args) -> int:
     plan = plan_run(args)
     where = f"Dask at {args.dask_scheduler}" if args.dask_scheduler else f"{plan.workers} workers"
     print(f"edem validate: {len(plan.jobs)} runs ({len(plan.cases)} cases × {len(plan.engines)} engines, "
-          f"{len(plan.mass_cases)} mass models, {len(plan.families)} families, {len(plan.tilt_cases)} tilts) "
-          f"on {where}", flush=True)
+          f"{len(plan.mass_cases)} mass models, {len(plan.ensembles)} ensembles, {len(plan.families)} "
+          f"families, {len(plan.tilt_cases)} tilts) on {where}", flush=True)
     results = run_jobs(plan.jobs, plan.workers, args.dask_scheduler)
     ev = evaluate(plan, results, args.tolerance_scale)
     ev.header["wall_time_s"] = time.perf_counter() - start

@@ -10,6 +10,10 @@ default reference. The most specific matching entry wins: an exact engine
 first, then an exact case, then an exact metric, then more literal characters; a tie is an error, and so is
 a checked (case, metric, engine) that no entry covers.
 
+Another package's engine (registered in ``edem.engines`` by another distribution than edem) is checked
+only where the file names it (an entry's engine glob other than ``*`` matches it): else its rows are
+``info``, its values shown against the reference (:func:`edem_validation.command.checked`).
+
 A value passes when |value − ref·(1 + bias)| ≤ scale·(atol + rtol·|ref|) (numpy.isclose, both tolerances
 times ``--tolerance-scale``).
 """
@@ -94,6 +98,10 @@ class ToleranceTable:
                             f"equally specific entries both match case {case!r}, metric {metric!r}, "
                             f"engine {engine!r}")
         return hits[0]
+
+    def covers(self, engine: str) -> bool:
+        """Whether an entry names ``engine`` (its label), by an engine glob other than ``*``."""
+        return any(e.engines.strip("*") and fnmatch.fnmatchcase(engine, e.engines) for e in self.entries)
 
     def check_coverage(self, triples) -> None:
         """Look every (case, metric, engine) up once, so a gap in the file fails before anything runs."""

@@ -170,6 +170,15 @@ def _stiffer(base, k: float):
 
 CLUMP_STIFFNESS = 1e9
 """k_n of the clump family: its overlap (~0.04 mm) stays below the rise between neighbouring spheres."""
+def _dt_family(name: str, pose: str, prepare, expected: float, minimum: float, reason: str) -> Family:
+    """The core's time-step family on the first impact ``prepare(seed)``: dt = T_c/s for s = 10 … 200 against
+    the run at T_c/2000, gravity off."""
+    return Family(name, f"the core: time step dt = T_c/s ({pose})", "edem", "T_c/dt", (10, 20, 50, 100, 200),
+                  lambda seed: replace(prepare(seed), gravity=(0.0, 0.0)),
+                  lambda base, s: ("edem", with_dt(base, s)), lambda s: 1.0 / s, "dt/T_c",
+                  "impact1_restitution", expected, minimum, "finest", reason, reference_value=2000)
+
+
 FAMILIES = (
     Family("pymunk-N", "pymunk: ellipse as an N-gon", "pymunk", "N", (8, 16, 32, 64, 128), first_impact,
            lambda base, n: (f"pymunk:{n}", base), lambda n: 1.0 / n, "1/N", "impact1_restitution", 1.0, 0.5,
@@ -186,12 +195,20 @@ FAMILIES = (
            "the 0.4 mm overlap spans several spheres for n ≳ 9, whose springs add: the contact stiffens with "
            "n instead of approaching the ellipse's, so the family runs at k_n = 1e9. Reference: the analytic "
            "impact at e' (YADE sizes the dashpot with the translational mass)"),
-    Family("edem-dt", "the core: time step dt = T_c/s", "edem", "T_c/dt", (10, 20, 50, 100, 200),
-           first_impact, lambda base, s: ("edem", with_dt(base, s)), lambda s: 1.0 / s, "dt/T_c",
-           "impact1_restitution", 1.0, 0.5, "finest",
-           "the dashpot's restitution is first-order accurate in dt (notes: +0.096 at T_c/5, +0.006 at "
-           "T_c/50 for e = 0.5); measured against the core at T_c/2000, since the rigid limit differs by "
-           "the finite-stiffness error", reference_value=2000),
+    _dt_family("edem-dt", "the ellipse lying flat",
+               lambda seed: replace(tilted(seed, 0.0), name=f"{seed.name}@flat"), 2.0, 1.8,
+               "the dashpot on the predicted full-step velocity, its first step weighted by where the "
+               "contact starts (edem/forces.py), is second order in dt for a contact whose lever arm does "
+               "not "
+               "turn (the ellipse lying flat, as a circle). Measured against the core at T_c/2000, since the "
+               "rigid limit differs by the finite-stiffness error. Gravity is off: the velocities before and "
+               "after are those of the steps around the contact, and gravity adds an O(g·dt) error of where "
+               "the contact falls in a step (1.6e-5 at T_c/200)"),
+    _dt_family("edem-dt-turning", "the ellipse at 30°, turning in contact", first_impact, 1.0, 0.8,
+               "NOT second order (issue 11, open): the tilted ellipse turns during the contact and an O(dt) "
+               "error of the rotation's coupling is left, fitted 1.1 (about 1e-5 of v0 at T_c/50; its source "
+               "is not found). This check pins what is measured, so that a change of it shows; the flat "
+               "family (edem-dt) checks the second order. Reference and gravity as there"),
     Family("edem-k", "the core: stiffness k_n at dt = T_c/500", "edem", "k_n (N/m per m)",
            (1e6, 3e6, 1e7, 3e7, 1e8), first_impact, lambda base, k: ("edem", _stiffer(base, k)),
            lambda k: 1.0 / k, "1/k_n", "impact1_omega", 0.5, 0.3, "analytic",

@@ -1,4 +1,5 @@
-"""Writes the bodies of the mass-model cases: ``python -m validation.make_mass_cases`` (about two minutes).
+"""Writes the bodies of the mass-model cases: ``python -m edem_validation.make_mass_cases`` (about two
+minutes; ``--ensembles``: the ensembles' columns only, about 20 s).
 
 Every body set is polydisperse: equivalent radius ``r = √(ab)`` uniform in [4, 6] mm (sand-to-gravel
 grains, the size 2D DEM studies of piles and column collapses use), aspect ratio ``a/b`` uniform in
@@ -14,12 +15,20 @@ gaps, at rest.
   loads (the loader allows overlaps of 0.1 % of a half-size only); the case removes the right-hand wall.
 - ``gas_ellipses.csv``: 300 ellipses on a lattice with random velocities (±0.5 m/s) and spins, for the
   momentum check without walls and gravity.
+- ``ensembles/collapse_*s_seed{s}.csv``: the settled columns of the ensembles' collapses (below), one per
+  seed s in ENSEMBLE_SEEDS, ENSEMBLE_BODIES bodies in a box ENSEMBLE_COLUMN wide.
+
+The ensembles (:func:`ensemble_case`, issue 10): small copies of the pour and the collapse, one per seed of
+the initial jitter (the bodies' sizes, aspect ratios and angles), run in the core and in a reference engine
+with the same seeds (validation/ensembles.py). A pour's bodies come from :func:`lattice` in memory; a
+collapse's settled column is read from its CSV (settling one costs about 2 s in the core).
 """
 
 from __future__ import annotations
 
 import csv
 import math
+import sys
 import tomllib
 from pathlib import Path
 
@@ -36,6 +45,20 @@ ASPECT = (1.2, 2.5)
 """Range of the ellipses' aspect ratio a/b."""
 GAP = 2e-4
 """Gap between neighbours on the lattice (m)."""
+ENSEMBLES = CASES / "ensembles"
+ENSEMBLE_SEEDS = (1, 2, 3, 4, 5)
+"""The seeds of every ensemble, the same in every engine."""
+ENSEMBLE_BODIES = 100
+"""Bodies in an ensemble's case (issue 10: at least 100; the cost of yade-levelset decides, see
+docs/engines/yade-levelset.md)."""
+ENSEMBLE_BOX = 0.1
+"""Width of an ensemble pour's box (m): about ten grains, the bed about 0.1 m deep."""
+ENSEMBLE_COLUMN = 0.07
+"""Width of an ensemble collapse's column (m): about seven grains, 0.15 m high (aspect ratio ≈ 2)."""
+ENSEMBLE_DURATION = {"pour": 0.4, "collapse": 0.5}
+"""Seconds simulated: the pour's top row lands after ≈ 0.2 s and the bed is nearly at rest by 0.4 s
+(measured: at most 1.0e-4 of the energy lost is left as kinetic energy, circles' seed 4 in the core); the
+collapse's front stops after ≈ 3√(H/g) ≈ 0.4 s."""
 
 
 def sizes(rng, n: int, shape: str) -> tuple[np.ndarray, np.ndarray]:
@@ -154,7 +177,40 @@ def clear(table: list[dict], walls: list[dict], margin: float = 1e-6) -> list[di
     return table
 
 
-def main() -> None:
+def ensemble_case(kind: str, shape: str, seed: int):
+    """The ensemble case ``{kind}_{shape}s@seed{seed}`` (kind "pour" or "collapse"): the mass model's contact
+    law and walls (``{kind}_{shape}s.toml``), ENSEMBLE_BODIES bodies of the seed, ENSEMBLE_DURATION."""
+    from edem.case import case_from_dict
+
+    path = CASES / f"{kind}_{shape}s.toml"
+    with open(path, "rb") as fh:
+        data = tomllib.load(fh)
+    data.update(name=f"{kind}_{shape}s@seed{seed}", duration=ENSEMBLE_DURATION[kind])
+    if kind == "pour":
+        del data["bodies_csv"]
+        data["bodies"] = body_dicts(lattice(seed, ENSEMBLE_BODIES, shape, 0.0, ENSEMBLE_BOX, 0.02))
+        data["walls"][2]["point"] = [ENSEMBLE_BOX, 0.0]
+    else:
+        data["bodies_csv"] = str(column_path(shape, seed).relative_to(CASES))
+    return case_from_dict(data, path)
+
+
+def column_path(shape: str, seed: int) -> Path:
+    return ENSEMBLES / f"collapse_{shape}s_seed{seed}.csv"
+
+
+def write_columns() -> None:
+    """The ensembles' settled columns, one CSV per shape and seed."""
+    ENSEMBLES.mkdir(exist_ok=True)
+    for shape in ("ellipse", "circle"):
+        for seed in ENSEMBLE_SEEDS:
+            write_csv(column_path(shape, seed), settled_column(shape, ENSEMBLE_COLUMN, ENSEMBLE_BODIES, seed))
+
+
+def main(argv: list[str]) -> None:
+    write_columns()
+    if argv == ["--ensembles"]:
+        return
     for shape in ("ellipse", "circle"):
         write_csv(CASES / f"pour_{shape}s.csv", lattice(11, 600, shape, 0.0, 0.4, 0.02))
         write_csv(CASES / f"collapse_{shape}s.csv", settled_column(shape, 0.15, 460, 12))
@@ -167,4 +223,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -1,6 +1,47 @@
-"""Command-line options of ``edem validate`` and ``edem bench`` (kept apart so ``edem --help`` stays fast)."""
+"""The ``edem validate`` and ``edem bench`` subcommands, registered in the group ``edem.commands`` (this
+project's pyproject), and their options; kept apart from the commands so that ``edem --help`` stays fast.
+
+Their modules load when the command runs: without the ``validation`` extra's packages (:data:`NEEDS`) the
+command says which extra to install.
+"""
 
 from __future__ import annotations
+
+from importlib import import_module
+from importlib.util import find_spec
+
+from edem.cli import add_force_argument
+from edem.errors import EdemError
+
+NEEDS = ("matplotlib", "tqdm")
+"""What the commands import beyond the core's packages: the ``validation`` extra (which adds pymunk, an
+engine that is reported as missing without it)."""
+
+
+def _main(command: str, module: str):
+    """The command's function: its module's ``main``, or an EdemError naming the extra to install when a
+    package it needs is missing."""
+
+    def main(args) -> int:
+        missing = [name for name in NEEDS if find_spec(name) is None]
+        if missing:
+            raise EdemError(f"edem {command} needs the validation extra ({', '.join(missing)} not "
+                            "installed): pip install 'edem[validation]'")
+        return import_module(f"{__package__}.{module}").main(args)
+
+    return main
+
+
+def add_validate_command(sub) -> None:
+    v = sub.add_parser("validate", help="run the validation cases in every engine and write the report")
+    add_validate_arguments(v)
+    v.set_defaults(func=_main("validate", "command"))
+
+
+def add_bench_command(sub) -> None:
+    b = sub.add_parser("bench", help="throughput of the core against YADE and pymunk on a settling scene")
+    add_bench_arguments(b)
+    b.set_defaults(func=_main("bench", "bench"))
 
 
 def add_validate_arguments(p) -> None:
@@ -29,9 +70,3 @@ def add_bench_arguments(p) -> None:
     p.add_argument("--steps", type=int, default=None, help="timed steps in the settled phase")
     p.add_argument("--out", default="reports/bench", help="output folder (default: reports/bench)")
     add_force_argument(p)
-
-
-def add_force_argument(p) -> None:
-    p.add_argument("--force", action="store_true",
-                   help="move an --out that edem did not write aside (to OUT.edem-moved-TIME) instead of "
-                        "refusing it; nothing is deleted")

@@ -12,6 +12,7 @@ from matplotlib.collections import PatchCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 
+from .frontier import THRESHOLDS
 from .metrics import METRICS
 
 DPI = 80
@@ -70,36 +71,50 @@ def energy(case, result, path: Path) -> Path:
     return _save(fig, path)
 
 
-def snapshot(case, result, path: Path) -> Path:
-    """The final configuration: every body as its ellipse (a circle when a = b), coloured by its aspect
-    ratio, and the walls, on equal axes in metres."""
-    end = result.final
-    x, y = np.array([f["x"] for f in end]), np.array([f["y"] for f in end])
-    a, b = np.array([[body.shape.a, body.shape.b] for body in case.bodies]).T
-    r = np.maximum(a, b)
-    wx, wy = [w.point[0] for w in case.walls], [w.point[1] for w in case.walls]
-    x0, x1 = min([(x - r).min(), *wx]), max([(x + r).max(), *wx])
-    y0, y1 = min([(y - r).min(), *wy]), max([(y + r).max(), *wy])
-    pad = 0.04 * max(x1 - x0, y1 - y0)
-    ratio = (y1 - y0 + 2 * pad) / (x1 - x0 + 2 * pad)
-    fig = Figure(figsize=(10, min(8.0, max(2.5, 10 * ratio + 0.8))), layout="constrained")
-    ax = fig.subplots()
-    bodies = PatchCollection([Ellipse((f["x"], f["y"]), 2 * a[k], 2 * b[k], angle=np.degrees(f["angle"]))
-                              for k, f in enumerate(end)], cmap="viridis", clim=ASPECT_RANGE, edgecolor="k",
-                             linewidth=0.3)
-    bodies.set_array(r / np.minimum(a, b))
+SNAPSHOTS = 4
+"""How many times a mass model's snapshot shows, evenly spaced from the start to the end."""
+
+
+def _draw_bodies(ax, case, states, a, b):
+    bodies = PatchCollection([Ellipse((x, y), 2 * a[k], 2 * b[k], angle=np.degrees(angle))
+                              for k, (x, y, angle) in enumerate(states)], cmap="viridis", clim=ASPECT_RANGE,
+                             edgecolor="k", linewidth=0.3)
+    bodies.set_array(np.maximum(a, b) / np.minimum(a, b))
     ax.add_collection(bodies)
     for wall in case.walls:
         (px, py), (nx, ny) = wall.point, wall.normal
         ax.axline((px, py), (px - ny, py + nx), color="k", lw=1.5)
-    ax.set_xlim(x0 - pad, x1 + pad)
-    ax.set_ylim(y0 - pad, y1 + pad)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    fig.colorbar(bodies, ax=ax, label="aspect ratio (major / minor axis)", shrink=0.8)
-    ax.set_title(f"{case.name}: the core's final configuration at t = {result.trajectory['t'][-1]:.3g} s, "
-                 f"{len(case.bodies)} bodies", fontsize=10)
+    return bodies
+
+
+def snapshot(case, result, path: Path) -> Path:
+    """The configuration at :data:`SNAPSHOTS` times, start to end: every body as its ellipse (a circle when
+    a = b), coloured by its aspect ratio, and the walls, on equal axes in metres, the same in every panel."""
+    traj, n = result.trajectory, len(case.bodies)
+    samples = len(traj["t"]) // n
+    picks = np.unique(np.linspace(0, samples - 1, SNAPSHOTS).round().astype(int))
+    frames = [np.column_stack([traj[k][s * n:(s + 1) * n] for k in ("x", "y", "angle")]) for s in picks]
+    a, b = np.array([[body.shape.a, body.shape.b] for body in case.bodies]).T
+    r = np.maximum(a, b)
+    every = np.vstack(frames)
+    x, y, rr = every[:, 0], every[:, 1], np.tile(r, len(frames))
+    wx, wy = [w.point[0] for w in case.walls], [w.point[1] for w in case.walls]
+    x0, x1 = min([(x - rr).min(), *wx]), max([(x + rr).max(), *wx])
+    y0, y1 = min([(y - rr).min(), *wy]), max([(y + rr).max(), *wy])
+    pad = 0.04 * max(x1 - x0, y1 - y0)
+    ratio = (y1 - y0 + 2 * pad) / (x1 - x0 + 2 * pad)
+    fig = Figure(figsize=(12, min(9.0, max(3.0, 6 * ratio + 1.0) * 2)), layout="constrained")
+    axes = fig.subplots(2, (len(frames) + 1) // 2, squeeze=False).ravel()
+    for ax, s, states in zip(axes, picks, frames, strict=False):
+        bodies = _draw_bodies(ax, case, states, a, b)
+        ax.set_xlim(x0 - pad, x1 + pad)
+        ax.set_ylim(y0 - pad, y1 + pad)
+        ax.set_aspect("equal")
+        ax.set_title(f"t = {traj['t'][s * n]:.3g} s", fontsize=9)
+        ax.tick_params(labelsize=7)
+    fig.colorbar(bodies, ax=axes.tolist(), label="aspect ratio (major / minor axis)", shrink=0.6)
+    fig.suptitle(f"{case.name}: the core's configuration at {len(frames)} times, {n} bodies (x, y in m)",
+                 fontsize=10)
     return _save(fig, path)
 
 
@@ -147,4 +162,32 @@ def tilt_sweep(curves: dict, points: dict, path: Path) -> Path:
         ax.axhline(0.0, color="grey", lw=0.5)
     axes[0].legend(fontsize=8)
     fig.suptitle("tilt sweep: a/b = 2 ellipse dropped on a frictionless floor, first impact")
+    return _save(fig, path)
+
+
+def frontier(points: list, path: Path) -> Path:
+    """Error against CPU seconds per simulated second, log-log, one line per engine and case (drop: solid,
+    collision: dashed), each point labelled with its knob's value; the thresholds as dotted lines."""
+    fig = Figure(figsize=(8, 5.5), layout="constrained")
+    ax = fig.subplots()
+    colours = {}
+    for (case, engine) in dict.fromkeys((p.case, p.engine) for p in points):
+        runs = sorted((p for p in points if (p.case, p.engine) == (case, engine) and p.error and p.cost),
+                      key=lambda p: p.cost)
+        if not runs:
+            continue
+        colour = colours.setdefault(engine, f"C{len(colours)}")
+        ax.loglog([p.cost for p in runs], [p.error for p in runs], "o-" if case == "drop" else "s--",
+                  color=colour, label=f"{engine} ({case}, {runs[0].parameter})", ms=4, lw=1.2)
+        for p in runs:
+            ax.annotate(f"{p.value:g}", (p.cost, p.error), textcoords="offset points", xytext=(3, 3),
+                        fontsize=6, color=colour)
+    for t in THRESHOLDS:
+        ax.axhline(t, color="grey", lw=0.6, ls=":")
+        ax.annotate(f"{t:.0%}", (1.0, t), xycoords=("axes fraction", "data"), fontsize=7, color="grey",
+                    ha="right", va="bottom")
+    ax.set_xlabel("cost: CPU s per simulated s")
+    ax.set_ylabel("error: post-impact velocities, energy norm, relative")
+    ax.set_title("accuracy–cost frontier (lower left is better)", fontsize=10)
+    ax.legend(fontsize=7)
     return _save(fig, path)

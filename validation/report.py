@@ -10,22 +10,23 @@ over.
 
 from __future__ import annotations
 
-import base64
 import csv
-import html
+import math
 import shutil
 from pathlib import Path
 
 from edem.safety import staged
 
-from . import families, plots
+from . import animate, ensembles, families, frontier, plots
+from .document import Cell, Doc, slug
+from .make_mass_cases import ENSEMBLE_BODIES, ENSEMBLE_SEEDS
 from .metrics import METRICS
 from .revision import revision_text
 
 PRESERVED = ("bench",)
 """Sub-folders of the report folder that belong to other commands (``edem bench``) and are kept."""
 KNOWN = ("index.md", "index.html", "results.csv", "claims.csv", "convergence.csv", "plots/*.png",
-         *(f"{name}/*" for name in PRESERVED))
+         "plots/*.gif", *(f"{name}/*" for name in PRESERVED))
 """Every file a report folder holds (what lets the report of an edem without manifests be replaced)."""
 STATUS_ORDER = ("pass", "explained", "fail", "error", "missing", "refused", "info", "not comparable",
                 "reference")
@@ -47,76 +48,6 @@ def _pct(v) -> str:
     return "—" if v is None else f"{v:+.2%}"
 
 
-# --- a tiny document model, rendered to Markdown and to HTML ----------------------------------------------
-
-class Doc:
-    def __init__(self):
-        self.blocks: list[tuple] = []
-
-    def h(self, level: int, text: str):
-        self.blocks.append(("h", level, text))
-
-    def p(self, text: str):
-        self.blocks.append(("p", text))
-
-    def items(self, items: list[str]):
-        if items:
-            self.blocks.append(("ul", items))
-
-    def table(self, head: list[str], rows: list[list[str]]):
-        if rows:
-            self.blocks.append(("table", head, rows))
-
-    def img(self, path: Path, alt: str):
-        self.blocks.append(("img", path, alt))
-
-    def markdown(self, root: Path) -> str:
-        out = []
-        for block in self.blocks:
-            kind = block[0]
-            if kind == "h":
-                out.append("#" * block[1] + " " + block[2])
-            elif kind == "p":
-                out.append(block[1])
-            elif kind == "ul":
-                out.append("\n".join(f"- {item}" for item in block[1]))
-            elif kind == "table":
-                def cell(text):
-                    return str(text).replace("|", "\\|").replace("\n", " ")
-                lines = ["| " + " | ".join(block[1]) + " |", "|" + "---|" * len(block[1])]
-                lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in block[2]]
-                out.append("\n".join(lines))
-            else:
-                out.append(f"![{block[2]}]({block[1].relative_to(root).as_posix()})")
-        return "\n\n".join(out) + "\n"
-
-    def html(self, title: str) -> str:
-        out = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>"
-               "body{font-family:sans-serif;max-width:1400px;margin:auto;padding:1em}"
-               "table{border-collapse:collapse;font-size:12px;margin:0.5em 0}"
-               "td,th{border:1px solid #ccc;padding:2px 5px;vertical-align:top}th{background:#eee}"
-               ".fail,.error,.missing{background:#fcc}.pass{background:#dfd}.explained{background:#efd}"
-               ".refused,.info,.not.comparable{background:#eef}img{max-width:100%}</style></head><body>"]
-        for block in self.blocks:
-            kind = block[0]
-            if kind == "h":
-                out.append(f"<h{block[1]}>{html.escape(block[2])}</h{block[1]}>")
-            elif kind == "p":
-                out.append(f"<p>{html.escape(block[1])}</p>")
-            elif kind == "ul":
-                out.append("<ul>" + "".join(f"<li>{html.escape(i)}</li>" for i in block[1]) + "</ul>")
-            elif kind == "table":
-                head = "".join(f"<th>{html.escape(h)}</th>" for h in block[1])
-                body = "".join("<tr>" + "".join(
-                    f"<td class='{html.escape(str(c))}'>{html.escape(str(c))}</td>" if str(c) in STATUS_ORDER
-                    else f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>" for row in block[2])
-                out.append(f"<table><tr>{head}</tr>{body}</table>")
-            else:
-                data = base64.b64encode(block[1].read_bytes()).decode("ascii")
-                out.append(f"<p><img alt='{html.escape(block[2])}' src='data:image/png;base64,{data}'></p>")
-        return "\n".join(out) + "\n</body></html>\n"
-
-
 # --- content -------------------------------------------------------------------------------------------
 
 ROW_HEAD = ["metric", "unit", "engine", "reference", "source", "value", "abs error", "rel error", "tolerance",
@@ -132,24 +63,8 @@ def _row_cells(r) -> list[str]:
             _pct(r.rel_error), tol, r.status, note]
 
 
-def _header(doc: Doc, ev):
-    hd = ev.header
-    doc.table(["item", "value"], [
-        ["commit", revision_text(hd)], ["date (UTC)", hd["date"]], ["Python", hd["python"]],
-        ["numpy", hd["numpy"]], ["pymunk", hd["pymunk"]], ["Chipmunk", hd["chipmunk"]], ["YADE", hd["yade"]],
-        ["engines", ", ".join(hd["engines"])], ["mode", "--quick" if hd["quick"] else "full"],
-        ["workers", str(hd["workers"])], ["wall time", f"{hd.get('wall_time_s', 0.0):.0f} s"]])
-    doc.table(["case", "dt (s)", "k_n (N/m per m)", "e", "μ", "duration (s)"],
-              [[c["case"], _g(c["dt"], 4), _g(c["stiffness"], 3), _g(c["restitution"], 3),
-                _g(c["friction"], 3), _g(c["duration"], 3)] for c in hd["cases"]])
-
-
-def _summary(doc: Doc, ev, counts: dict, failed: list[str]):
-    doc.h(2, "Summary")
-    doc.table(["status", "count"], [[s, str(counts[s])] for s in STATUS_ORDER if s in counts])
-    doc.p("pass: within tolerance; explained: within tolerance of the offset its reason predicts; info / not "
-          "comparable: reported, not checked (the reason says why); missing / refused: the engine is not "
-          "installed / cannot model the case; fail / error: the run fails.")
+def _unchecked(doc: Doc, ev, counts: dict):
+    """What the unchecked rows are, and why the rest poses stay unchecked."""
     own = sum(r.status == "reference" and r.engine == "edem" for r in ev.rows)
     levelset = sum(r.status == "reference" and r.engine != "edem" for r in ev.rows)
     doc.p(f"Unchecked rows: info {counts.get('info', 0)} (before yade-levelset: {BEFORE_LEVELSET['info']}); "
@@ -159,12 +74,6 @@ def _summary(doc: Doc, ev, counts: dict, failed: list[str]):
           "drops and of launch_ellipse stay unchecked: the bodies still bounce or rock at the end, so the "
           "pose compounds every impact's difference; launch_rectangle's rest pose is not converged in n in "
           "yade-levelset (it tips onto its end at n = 20 and 40, not at 10 and 80).")
-    missing = sorted({o.job.engine for o in ev.outcomes.values() if o.status == "missing"})
-    if missing:
-        doc.p("MISSING ENGINES: " + ", ".join(missing))
-    if failed:
-        doc.h(3, "Failures")
-        doc.items(failed)
 
 
 def _runs(doc: Doc, ev):
@@ -173,23 +82,10 @@ def _runs(doc: Doc, ev):
     for (case, engine), o in sorted(ev.outcomes.items()):
         r = o.result
         rows.append([case, engine, o.status, str(r.steps) if r else "—", _g(r.dt, 4) if r else "—",
-                     f"{o.wall_time_s:.2f}", o.message])
-    doc.table(["case", "engine", "status", "steps", "dt (s)", "wall (s)", "message"], rows)
-
-
-def _cases(doc: Doc, ev, plot_dir: Path):
-    doc.h(2, "Cases")
-    for case in ev.plan.cases:
-        doc.h(3, case.name)
-        doc.p(case.description)
-        rows = [r for r in ev.rows if r.case == case.name]
-        doc.table(ROW_HEAD, [_row_cells(r) for r in rows])
-        results = {e: o.result for (c, e), o in ev.outcomes.items() if c == case.name and o.status == "ok"}
-        if results:
-            doc.img(plots.trajectories(case, results, plot_dir / f"{case.name}_trajectory.png"),
-                    f"{case.name} trajectories")
-        if "edem" in results:
-            _energy(doc, case, results["edem"], plot_dir)
+                     f"{o.wall_time_s:.2f}", f"{frontier.cpu_seconds(o):.3g}" if r else "—", o.message])
+    doc.p("wall: the job in its pool worker; CPU: the engine's own process (YADE's time loop in its "
+          "subprocess, else the pool worker's).")
+    doc.table(["case", "engine", "status", "steps", "dt (s)", "wall (s)", "CPU (s)", "message"], rows)
 
 
 def _energy(doc: Doc, case, result, plot_dir: Path):
@@ -238,6 +134,35 @@ def _mass_models(doc: Doc, ev, plot_dir: Path):
             _energy(doc, case, outcome.result, plot_dir)
 
 
+def _ensembles(doc: Doc, ev):
+    """The mass models' ensembles: each metric's mean ± standard error per engine, the check of the means,
+    and the values per seed."""
+    if not ev.ensembles:
+        return
+    doc.h(2, "Mass models in the references: ensembles")
+    doc.p(f"Small copies of the pour and the collapse ({ENSEMBLE_BODIES} bodies), one case per seed of the "
+          f"initial jitter (sizes, aspect ratios, angles; seeds {', '.join(map(str, ENSEMBLE_SEEDS))}), the "
+          "same seeds in the core and in the reference: yade-circle for the circles, yade-levelset for the "
+          "ellipses, both without the per-step Python hook (the materials carry the dashpots: "
+          f"docs/engines/yade.md). The check: the means agree within {ensembles.SIGMAS:g} combined standard "
+          "errors √(se_core² + se_ref²).")
+    rows = []
+    for c in ev.ensembles:
+        r = c.row
+        core, ref, spread, diff = "—", "—", None, None
+        if r.value is not None:
+            core, ref = ensembles.describe(c.values["edem"]), ensembles.describe(c.values[r.engine])
+            _, diff, combined = ensembles.agreement(c.values["edem"], c.values[r.engine])
+            spread = ensembles.SIGMAS * combined
+        rows.append([c.model, c.metric, r.unit, core, r.engine, ref, _g(diff, 3), _g(spread, 3), r.status,
+                     r.message])
+    doc.table(["model", "metric", "unit", "core (mean ± s.e.)", "reference", "reference (mean ± s.e.)",
+               "difference", f"{ensembles.SIGMAS:g} combined s.e.", "status", "note"], rows)
+    doc.table(["model", "metric", "engine"] + [f"seed {s}" for s in ENSEMBLE_SEEDS],
+              [[c.model, c.metric, e] + [_g(v, 5) for v in values]
+               for c in ev.ensembles for e, values in c.values.items()])
+
+
 def _metrics(doc: Doc):
     doc.h(2, "Metrics")
     doc.table(["metric", "unit", "what", "reference"],
@@ -246,13 +171,221 @@ def _metrics(doc: Doc):
                for m in METRICS.values()])
 
 
+SEVERITY = ("error", "fail", "missing", "explained", "pass", "refused", "not comparable", "info", "reference")
+"""Worst first: the status a cell of the case × engine matrix shows."""
+COUNTED = ("pass", "explained", "fail", "error", "missing")
+"""The statuses of the verdict's line of counts (the others follow it)."""
+FINDING_TITLE = "The tangential-compliance finding"
+
+
+def _worst(statuses) -> str | None:
+    return min(statuses, key=lambda s: SEVERITY.index(s) if s in SEVERITY else len(SEVERITY), default=None)
+
+
+def _targets(ev) -> dict[str, str]:
+    """The anchor of each name a failure line starts with: a case's section, the tilt sweep, convergence,
+    the claims."""
+    out = {c.name: slug(c.name) for c in ev.plan.cases + ev.plan.mass_cases}
+    out.update({c.name: slug("Tilt sweep") for c in ev.plan.tilt_cases})
+    return out | {"convergence": slug("Convergence"), "claim": slug("Claims")}
+
+
+def _failure_link(line: str, targets: dict) -> Cell:
+    """A failure line (``STATUS NAME ...``: ``command.failures``) linked to its section."""
+    words = line.split(" ", 2)
+    return Cell(line, href="#" + targets.get(words[1] if len(words) > 1 else "", slug("All results")))
+
+
+def _verdict(doc: Doc, ev, counts: dict, failed: list[str]):
+    hd = ev.header
+    doc.h(2, "Verdict", contents=False)
+    parts = [f"{'FAILS' if failed else 'PASSES'}:  "]
+    for status in COUNTED:
+        parts += [Cell(f"{status} {counts.get(status, 0)}", status=status), "  ·  "]
+    doc.p(*parts[:-1], cls="verdict")
+    others = ", ".join(f"{s} {counts[s]}" for s in STATUS_ORDER if s in counts and s not in COUNTED)
+    doc.p(f"Shown, not checked: {others or 'none'}. pass: within tolerance; explained: within tolerance "
+          "of the offset its reason predicts; info / not comparable: reported, not checked (the reason says "
+          "why); reference: the value the others are checked against; missing / refused: the engine is not "
+          "installed / cannot model the case; fail / error: the run fails.")
+    if failed:
+        targets = _targets(ev)
+        doc.p("Failing checks:")
+        doc.items([_failure_link(line, targets) for line in failed])
+    missing = sorted({o.job.engine for o in ev.outcomes.values() if o.status == "missing"})
+    if missing:
+        doc.p("MISSING ENGINES: " + ", ".join(missing))
+    versions = {}
+    for o in ev.outcomes.values():
+        if o.status == "ok":
+            versions.setdefault(o.job.engine, o.result.engine_version.split(":")[0])
+    doc.p(f"Commit {revision_text(hd)}, {hd['date']} (UTC); {'--quick' if hd['quick'] else 'full'} run on "
+          f"{hd['workers']} workers in {hd.get('wall_time_s', 0.0):.0f} s; Python {hd['python']}, numpy "
+          f"{hd['numpy']}. Engines: " + "; ".join(f"{e} ({versions.get(e, 'missing or not run')})"
+                                                   for e in ev.plan.engines) + ".")
+    _matrix(doc, ev)
+
+
+def _matrix(doc: Doc, ev):
+    """Case × engine: each cell the worst status of the case's checks in the engine, linked to the case."""
+    section = {c.name: c.name for c in ev.plan.cases + ev.plan.mass_cases}
+    section.update({c.name: "Tilt sweep" for c in ev.plan.tilt_cases})
+    statuses: dict[tuple[str, str], list[str]] = {}
+    for r in ev.rows + ev.mass_rows:
+        statuses.setdefault((section.get(r.case, r.case), r.engine), []).append(r.status)
+    rows = []
+    for name in dict.fromkeys(section.values()):
+        cells = [Cell(name, href="#" + slug(name))]
+        for engine in ev.plan.engines:
+            got = statuses.get((name, engine), [])
+            worst = _worst(got)
+            tally = ", ".join(f"{s} {got.count(s)}" for s in SEVERITY if s in got)
+            cells.append(Cell(worst, href="#" + slug(name), status=worst, title=tally) if worst else "—")
+        rows.append(cells)
+    doc.p("Each case in each engine: the worst status of its checks (hover for the counts, click for the "
+          "case). analytic is the closed forms' reference, not checked itself; the mass models run in the "
+          "core only.")
+    doc.table(["case"] + ev.plan.engines, rows)
+
+
+def _parameters(case, hd_case: dict) -> str:
+    def pair(v) -> str:
+        return f"({_g(v[0], 3)}, {_g(v[1], 3)})"
+
+    bodies = "; ".join(f"{b.shape.kind}" + (f" a = {_g(b.shape.a, 3)} m, b = {_g(b.shape.b, 3)} m"
+                                             if b.shape.kind != "circle" else f" r = {_g(b.shape.a, 3)} m")
+                       + f", {_g(b.density, 4)} kg/m³, at {pair(b.position)} m, "
+                       f"{_g(math.degrees(b.angle), 3)}°, v = {pair(b.velocity)} m/s, ω {_g(b.spin, 3)} rad/s"
+                       for b in case.bodies[:3])
+    more = f" (and {len(case.bodies) - 3} more)" if len(case.bodies) > 3 else ""
+    return (f"dt {_g(hd_case['dt'], 4)} s, k_n {_g(hd_case['stiffness'], 3)} N/m per m, e "
+            f"{_g(hd_case['restitution'], 3)}, μ {_g(hd_case['friction'], 3)}, duration "
+            f"{_g(hd_case['duration'], 3)} s, gravity {tuple(case.gravity)} m/s², {len(case.walls)} wall(s). "
+            f"Bodies: {bodies}{more}.")
+
+
+def _value_cell(r) -> Cell:
+    """A row as one cell of a case's metric × engine table: its value, coloured by its status, the whole
+    check in the tooltip."""
+    tol = r.tolerance.describe(r.scale) if r.tolerance else "none"
+    note = "; ".join(x for x in (r.message, r.tolerance.reason if r.tolerance else "") if x)
+    title = (f"{r.status}: value {_g(r.value)} {r.unit}, reference {_g(r.reference)} ({r.source}), error "
+             f"{_pct(r.rel_error)}, tolerance {tol}" + (f"; {note}" if note else ""))
+    return Cell(_g(r.value, 4) if r.value is not None else r.status, status=r.status, title=title)
+
+
+def _case_table(rows: list, engines: list[str]) -> tuple[list[str], list[list]]:
+    """Metric × engine: the reference once, each engine's value as a :func:`_value_cell`."""
+    by = {(r.metric, r.engine): r for r in rows}
+    shown = [e for e in engines if any(r.engine == e for r in rows)]
+    table = []
+    for metric in dict.fromkeys(r.metric for r in rows):
+        refs = [r for r in rows if r.metric == metric and r.reference is not None and r.status != "reference"]
+        reference = Cell(_g(refs[0].reference, 5), title=refs[0].source) if refs else "—"
+        table.append([metric, METRICS[metric].unit if metric in METRICS else "", reference]
+                     + [_value_cell(by[(metric, e)]) if (metric, e) in by else "" for e in shown])
+    return ["metric", "unit", "reference"] + shown, table
+
+
+def _expected(rows: list) -> list[str]:
+    """The tolerances' reasons for a case's rows, each once with the engines and metrics it covers."""
+    reasons: dict[str, dict[str, list[str]]] = {}
+    for r in rows:
+        if r.tolerance and r.status != "pass":
+            reasons.setdefault(r.tolerance.reason, {}).setdefault(r.engine, []).append(r.metric)
+    return [", ".join(f"{e} ({', '.join(ms)})" for e, ms in got.items()) + f": {reason}"
+            for reason, got in reasons.items()]
+
+
+def _cases(doc: Doc, ev, plot_dir: Path, animations: dict):
+    doc.h(2, "Cases")
+    doc.p("Per case: its description and parameters, its checks (metric × engine; the cell's colour is its "
+          "status, hover for the reference, the error, the tolerance and its reason), its plots and its "
+          "animation (not in --quick), and the differences the tolerances expect, with their reasons.")
+    cases = {c["case"]: c for c in ev.header["cases"]}
+    for case in ev.plan.cases:
+        doc.h(3, case.name)
+        doc.p(case.description)
+        doc.p(_parameters(case, cases[case.name]))
+        rows = [r for r in ev.rows if r.case == case.name]
+        left, right = Doc(), Doc()
+        left.table(*_case_table(rows, ev.plan.engines))
+        results = {e: o.result for (c, e), o in ev.outcomes.items()
+                   if c == case.name and o.status == "ok" and e in ev.plan.engines}
+        if results:
+            right.img(plots.trajectories(case, results, plot_dir / f"{case.name}_trajectory.png"),
+                      f"{case.name} trajectories")
+        if case.name in animations:
+            right.img(animations[case.name], f"{case.name}: the engines side by side")
+        if "edem" in results:
+            _energy(right, case, results["edem"], plot_dir)
+        doc.columns(left, right)
+        expected = _expected(rows)
+        if expected:
+            doc.p("Expected differences (rows not plainly passing) and their reasons:")
+            doc.items(expected)
+
+
 def _claims(doc: Doc, ev):
     doc.h(2, "Claims")
-    doc.p("The seed's findings as measured claims. The core's verdict is checked, and so is yade-levelset's "
-          "(the core's law on true shapes); the other engines' are reported. 'differ' needs a relative "
-          f"difference above {families.NOISE:.0%}; values are listed per case in the claim's order.")
-    doc.table(["claim", "engine", "verdict", "status", "measured"],
-              [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
+    doc.p("The seed's findings as measured claims, claim × engine. The verdicts of "
+          f"{' and '.join(families.CHECKED_CLAIM_ENGINES)} are checked (yade-levelset: the core's law on "
+          "true shapes; green when the claim holds, red when not), the other engines' reported (grey); "
+          "hover a cell for the measured values (per case, in the claim's order). "
+          f"'differ' needs a relative difference above {families.NOISE:.0%}.")
+    engines = list(dict.fromkeys(c["engine"] for c in ev.claims))
+    got = {(c["claim"], c["engine"]): c for c in ev.claims}
+    rows = []
+    for text in dict.fromkeys(c["claim"] for c in ev.claims):
+        cells = [text]
+        for e in engines:
+            c = got[(text, e)]
+            checked = c["status"] != "info"
+            cells.append(Cell(c["verdict"], status=c["status"],
+                              title=f"{'checked' if checked else 'reported'}: {c['detail']}"))
+        rows.append(cells)
+    doc.table(["claim"] + engines, rows)
+    values = Doc()
+    values.table(["claim", "engine", "verdict", "status", "measured"],
+                 [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
+    doc.details("the measured values, claim by claim", values)
+
+
+def _frontier(doc: Doc, ev, plot_dir: Path):
+    points = ev.frontier
+    if not points:
+        return
+    doc.h(2, "Accuracy–cost frontier")
+    doc.p("Each engine's approximation knob (pymunk's polygon N, the YADE clump's n spheres, the level set's "
+          "grid n, the core's dt = T_c/s) over its convergence family's values, on the first impact of "
+          f"{families.FAMILY_CASE} (drop) and on collide_headon (collision). Metric: " + frontier.METRIC)
+    if ev.plan.quick:
+        doc.p("--quick runs no frontier runs of its own: this is the quick family (pymunk N = 8, 16, 32).")
+    left, right = Doc(), Doc()
+    right.img(plots.frontier(points, plot_dir / "frontier.png"), "accuracy-cost frontier")
+    left.p("The cheapest setting of each engine that reaches each error (its CPU s per simulated s):")
+    levels = frontier.THRESHOLDS
+    left.table(["case", "engine"] + [f"≤ {t:.0%}" for t in levels],
+               [[row["case"], row["engine"], *(_setting(row["parameter"], row[t]) for t in levels)]
+                for row in frontier.cheapest(points)])
+    doc.columns(left, right)
+    runs = Doc()
+    runs.table(["case", "engine", "knob", "error", "CPU s / simulated s", "run"],
+               [[p.case, p.engine, f"{p.parameter} = {p.value:g}", _pct(p.error).lstrip("+"), _g(p.cost, 3),
+                 p.status] for p in points])
+    doc.details("every run of the frontier", runs)
+
+
+def _setting(parameter: str, point) -> str:
+    return f"{parameter} = {point.value:g} ({_g(point.cost, 3)})" if point else "not reached"
+
+
+def _results(doc: Doc, ev):
+    doc.h(2, "All results")
+    doc.p("Every check (results.csv): type words into the box to filter the rows (all must match), click a "
+          "column's head to sort by it.")
+    doc.table(["case"] + ROW_HEAD, [[r.case] + _row_cells(r) for r in ev.rows + ev.mass_rows],
+              sortable="results")
 
 
 def _finding(doc: Doc, ev):
@@ -333,7 +466,8 @@ def _write_csvs(ev, folder: Path):
          [[r.case, r.metric, r.unit, r.engine, _repr(r.reference), r.source, _repr(r.value),
            _repr(r.abs_error), _repr(r.rel_error),
            *((t.rtol, t.atol, t.bias, r.scale, r.status, t.status or "", t.reason) if (t := r.tolerance)
-             else ("", "", "", r.scale, r.status, "", "")), r.message] for r in ev.rows + ev.mass_rows])
+             else ("", "", "", r.scale, r.status, "", "")), r.message]
+          for r in ev.rows + ev.mass_rows + [c.row for c in ev.ensembles]])
     _csv(folder / "claims.csv", ["claim", "engine", "verdict", "status", "measured"],
          [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
     _csv(folder / "convergence.csv",
@@ -346,21 +480,27 @@ def _write_csvs(ev, folder: Path):
 
 
 def build(ev, folder: Path, counts: dict, failed: list[str]) -> Doc:
-    """The report's document; its plots are written into ``folder/plots``."""
+    """The report's document, verdict first; its plots and animations are written into ``folder/plots``."""
     plot_dir = folder / "plots"
     plot_dir.mkdir()
+    animations = animate.seed_animations(ev, plot_dir)
     doc = Doc()
     doc.h(1, "edem validate: the ellipse core against pymunk, YADE and theory")
-    _header(doc, ev)
-    _summary(doc, ev, counts, failed)
+    _verdict(doc, ev, counts, failed)
+    _unchecked(doc, ev, counts)
+    contents = len(doc.blocks)
     _claims(doc, ev)
     _finding(doc, ev)
-    _metrics(doc)
-    _cases(doc, ev, plot_dir)
+    _cases(doc, ev, plot_dir, animations)
     _mass_models(doc, ev, plot_dir)
+    _ensembles(doc, ev)
+    _frontier(doc, ev, plot_dir)
     _tilt(doc, ev, plot_dir)
     _convergence(doc, ev, plot_dir)
+    _results(doc, ev)
     _runs(doc, ev)
+    _metrics(doc)
+    doc.insert_contents(contents)
     return doc
 
 

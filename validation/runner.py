@@ -4,12 +4,13 @@ process pool or on a Dask cluster, always returned in job order with the same re
 A job never raises: an engine's EngineMissing, EngineRefusal and every other error (EngineFailure,
 SimulationBlowUp, a bug) become its outcome's status ``missing``, ``refused`` or ``error`` with the message.
 With one worker the jobs run in this process, so a test can monkeypatch an engine or
-``validation.metrics.extract`` (tests/test_validate.py injects a wrong core value that way).
+``edem_validation.metrics.extract`` (tests/test_validate.py injects a wrong core value that way).
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import concurrent.futures.process
 import multiprocessing
 import os
 import signal
@@ -26,7 +27,7 @@ from edem.safety import die_with_parent
 @dataclass(frozen=True)
 class Job:
     """Run ``case`` in the engine ``spec``; ``groups`` are the metric groups to measure on it (none for a
-    mass model: :mod:`validation.mass_models` measures those)."""
+    mass model: :mod:`edem_validation.mass_models` measures those)."""
 
     case: object
     spec: str
@@ -48,11 +49,12 @@ class Outcome:
     result: RunResult | None
     message: str = ""
     wall_time_s: float = 0.0
+    cpu_time_s: float = 0.0  # this process's CPU time over the run (a YADE subprocess's is not in it)
 
 
 def run_job(job: Job) -> Outcome:
     """Run one job and classify what happened."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     try:
         result = run_engine(job.spec, job.case)
         status, message = "ok", ""
@@ -65,14 +67,43 @@ def run_job(job: Job) -> Outcome:
     except Exception as exc:  # noqa: BLE001 - an adapter's bug is reported as that run's error, not a crash
         result, status = None, "error"
         message = f"{type(exc).__name__} (a bug in the engine or adapter): {exc}"
-    return Outcome(job, status, result, message, time.perf_counter() - start)
+    return Outcome(job, status, result, message, time.perf_counter() - start, time.process_time() - cpu)
+
+
+class _LogProgress:
+    """The progress of the runs when stderr is not a terminal (a CI log): a line every
+    :data:`LOG_EVERY` s of wall time (after the first interval), never a redrawn bar."""
+
+    def __init__(self, total: int):
+        self.total, self.done = total, 0
+        self.start = time.monotonic()
+        self.next = self.start + LOG_EVERY
+
+    def update(self) -> None:
+        self.done += 1
+        now = time.monotonic()
+        if now >= self.next and self.done < self.total:
+            self.next = now + LOG_EVERY
+            elapsed = now - self.start
+            eta = elapsed * (self.total - self.done) / self.done
+            print(f"edem validate: {self.done} of {self.total} runs done in {elapsed:.0f} s, ETA {eta:.0f} s",
+                  file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        pass
+
+
+LOG_EVERY = 10.0
+"""Wall seconds between progress lines of ``edem validate`` in a log."""
 
 
 def _progress(total: int):
+    """A bar on a terminal, else :class:`_LogProgress`."""
+    if not sys.stderr.isatty():
+        return _LogProgress(total)
     from tqdm import tqdm
 
-    return tqdm(total=total, desc="edem validate", unit="run", file=sys.stderr,
-                disable=not sys.stderr.isatty())
+    return tqdm(total=total, desc="edem validate", unit="run", file=sys.stderr)
 
 
 def run_jobs(jobs: list[Job], workers: int = 1, scheduler: str | None = None) -> list[Outcome]:
@@ -147,6 +178,7 @@ def _worker_job(job: Job) -> Outcome:
 def _stop(pool: concurrent.futures.ProcessPoolExecutor) -> None:
     """Cancel the queued jobs and end the workers: SIGTERM, then SIGKILL after :data:`STOP_GRACE`."""
     processes = list(pool._processes.values())  # the executor has no public handle on its workers
+    manager = pool._executor_manager_thread  # (nor on its manager thread; shutdown forgets it)
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         process.terminate()
@@ -157,6 +189,11 @@ def _stop(pool: concurrent.futures.ProcessPoolExecutor) -> None:
         if process.is_alive():
             process.kill()
             process.join()
+    # A worker killed while it wrote its result leaves the executor's manager thread blocked for ever on
+    # the rest of that message, and the interpreter joins that thread at exit: edem then hung after
+    # printing its interrupted line (seen under load). The workers are gone; let exit skip that join.
+    if manager is not None:
+        concurrent.futures.process._threads_wakeups.pop(manager, None)
 
 
 def connect(scheduler: str):
