@@ -202,14 +202,19 @@ def _csv_rows(path: Path) -> tuple[list[int], list[list[str]]]:
     """The data rows of a bodies CSV (a UTF-8 BOM allowed, blank lines skipped) with their line numbers, in
     the order of :data:`CSV_COLUMNS`; a header-only file, a missing, unknown or repeated column, or a row
     with another number of fields than the header is a :class:`CaseError`."""
-    with open(path, newline="", encoding="utf-8-sig") as fh:
-        reader = csv.reader(fh)
-        header = [h.strip() for h in next(reader, [])]
-        lines, rows = [], []
-        for row in reader:
-            if row:
-                lines.append(reader.line_num)
-                rows.append(row)
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            reader = csv.reader(fh)
+            header = [h.strip() for h in next(reader, [])]
+            lines, rows = [], []
+            for row in reader:
+                if row:
+                    lines.append(reader.line_num)
+                    rows.append(row)
+    except UnicodeDecodeError as exc:
+        raise CaseError(path, "file", f"not UTF-8 text (byte {exc.start}): {exc.reason}") from None
+    except (OSError, csv.Error) as exc:
+        raise CaseError(path, "file", f"cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
     if not header:
         raise CaseError(path, "header", f"empty file: no header (need {','.join(CSV_COLUMNS)}) and no rows")
     unknown = [h for h in header if h not in CSV_COLUMNS]

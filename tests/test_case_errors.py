@@ -156,13 +156,14 @@ CSV_BAD = {
     "row too short": (CSV_HEADER + "\ncircle,0.01,,2650,0,0.05,0,0,0\n", "line 2", "9 fields"),
     "NaN typed": (CSV_HEADER + "\ncircle,0.01,,2650,0,0.05,nan,0,0,0\n", "line 2: angle", "finite"),
     "empty file": ("", "header", "empty file"),
+    "not UTF-8": (CSV_HEADER + "\ncircle,0.01,,2650,0,0.05,0,0,0,0 # caf\xe9\n", "file", "not UTF-8 text"),
 }
 
 
 @pytest.mark.parametrize("label", sorted(CSV_BAD))
 def test_bad_csv_file(label, tmp_path, capsys):
     text, field, problem = CSV_BAD[label]
-    (tmp_path / "bodies.csv").write_text(text)
+    (tmp_path / "bodies.csv").write_bytes(text.encode("latin-1"))
     path = tmp_path / "case.toml"
     path.write_text('bodies_csv = "bodies.csv"\n' + GOOD.split("[[bodies]]")[0])
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2

@@ -38,7 +38,7 @@ def test_quick_run_end_to_end(tmp_path, capsys):
     html = (folder / "index.html").read_text()
     assert "data:image/png;base64," in html and "src='plots/" not in html   # self-contained
     text = (folder / "index.md").read_text()
-    for word in ("commit", "Chipmunk", "YADE", "N/m per m", "## Claims", "## Convergence"):
+    for word in ("Commit ", "Chipmunk", "YADE", "N/m per m", "## Claims", "## Convergence"):
         assert word in text, word
     assert "missing" not in (folder / "results.csv").read_text().split("\n", 1)[1]
 
