@@ -68,7 +68,7 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
     rix, riy = px - xi, py - yi
     cross_i = rix * ny - riy * nx  # r×n
     inv_mass = inv_mi
-    w_nn = cross_i * cross_i * inv_ii
+    arms = cross_i * cross_i * inv_ii  # the lever arms' share of the normal mobility: (r×n)²/I
     vrx, vry = -(vi[0] - vi[2] * riy), -(vi[1] + vi[2] * rix)
     prx, pry = -(pi[0] - pi[2] * riy), -(pi[1] + pi[2] * rix)
     rjx = rjy = 0.0
@@ -76,14 +76,14 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
         rjx, rjy = px - xj, py - yj
         cross_j = rjx * ny - rjy * nx
         inv_mass += inv_mj
-        w_nn += cross_j * cross_j * inv_ij
+        arms += cross_j * cross_j * inv_ij
         vrx, vry = vrx + vj[0] - vj[2] * rjy, vry + vj[1] + vj[2] * rjx
         prx, pry = prx + pj[0] - pj[2] * rjy, pry + pj[1] + pj[2] * rjx
     vn = vrx * nx + vry * ny
     approach = -(prx * nx + pry * ny)
     weight = 1.0
     if age == NEW:  # the dashpot acts from τ = δ/δ̇ before the step's end (see the module docstring)
-        weight = 0.5 + (min(1.0, depth / (-vn * dt)) if -vn * dt > depth else 1.0)
+        weight = 0.5 + (depth / (-vn * dt) if -vn * dt > depth else 1.0)
     slip_x, slip_y = vrx - vn * nx, vry - vn * ny
     length = hypot(xi0, xi1)
     along = xi0 * nx + xi1 * ny
@@ -95,7 +95,7 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
     ftx, fty = -kt * xi0, -kt * xi1
     size = hypot(ftx, fty)
     rate = 2.0 * zeta * weight * approach  # times √(k m): the dashpot's force
-    mobility = inv_mass + (w_nn if par[P_CONTACT_MASS] != 0.0 else 0.0)  # 1/m of the dashpot's mass m
+    mobility = inv_mass + (arms if par[P_CONTACT_MASS] != 0.0 else 0.0)  # 1/m of the dashpot's mass m
     fn = max(0.0, k * depth + rate * math.sqrt(k / mobility))
     cap = mu * fn
     if size > cap:

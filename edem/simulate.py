@@ -166,13 +166,13 @@ def run(case, *, dt: float | None = None) -> RunResult:
     watch.begin(state, e0[4], e0[1], case)
     traj.record(0.0, state.table())
     energy_rows.append(e0)
+    inertias = np.column_stack([state.mass, state.mass, state.inertia])  # per (vx, vy, ω)
     for step in range(1, steps + 1):
         t = step * dt
         state.vel += (0.5 * dt) * f / state.mass[:, None]
         state.omega += (0.5 * dt) * tq / state.inertia
         now = np.column_stack([f, tq])
-        predicted = state.velocities() + (0.5 * dt) * (2.0 * now - history) / np.column_stack(
-            [state.mass, state.mass, state.inertia])
+        predicted = state.velocities() + (0.5 * dt) * (2.0 * now - history) / inertias
         history = now
         state.pos += dt * state.vel
         state.angle += dt * state.omega

@@ -31,11 +31,11 @@ import numpy as np
 from edem.case import OVERLAP_TOLERANCE, bounding_circle_pairs
 from edem.engines import engine_label
 from edem.errors import EngineFailure, EngineMissing, EngineRefusal, SimulationBlowUp
+from edem.guards import run_dt, run_steps
 from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
 from edem.restitution import damping_ratio
 from edem.safety import child_guard, owned_prefix
 from edem.shapes import CIRCLE, ELLIPSE
-from edem.timestep import default_dt
 
 from .yade_worker import EXIT_NO_YADE
 
@@ -187,9 +187,9 @@ def yade_spec(case, walls: list[dict], python: str, yade_py: str, extra_engine: 
     """The worker's input common to every YADE model (all but the bodies); EngineMissing without YADE."""
     if not Path(python).is_file() or not Path(yade_py).is_dir():
         raise EngineMissing(f"YADE is not installed ({python} or {yade_py} is missing): {INSTALL}")
-    dt = case.dt if case.dt is not None else default_dt(case)
+    dt = run_dt(case)
     return {
-        "dt": dt, "steps": max(1, math.ceil(case.duration / dt - 1e-9)),
+        "dt": dt, "steps": run_steps(case, dt),
         "per_step": len(case.bodies) <= PER_STEP_MAX_BODIES,
         "sample_steps": max(1, math.ceil(case.sample_interval / dt - 1e-9)),
         "sample_interval": case.sample_interval, "gravity": list(case.gravity), "extra_engine": extra_engine,
@@ -267,6 +267,16 @@ def recorded(case, label: str, out: dict):
     return trajectory, impacts.finish(), final_states(final)
 
 
+def _wall_body(wall: dict) -> dict:
+    """What a wall of the spec became in YADE: ``utils.wall``'s arguments, or an inclined wall's fixed
+    level-set box (reference/yade_levelset.py)."""
+    if "levelset" not in wall:
+        return {"utils.wall": {key: wall[key] for key in ("position", "axis", "sense")}}
+    return {"levelset_box": {"centre": wall["position"], "angle": wall["angle"],
+                             "half_size": wall["half_size"], "reach": wall["reach"],
+                             "spacing": wall["levelset"]["spacing"], "grid": wall["levelset"]["n"]}}
+
+
 def run_spec(case, label: str, spec: dict, described, python: str, yade_py: str, timeout: float) -> RunResult:
     """Run the worker on ``spec`` and return its RunResult: trajectory and impacts through edem's recorders,
     the mapping common to every YADE model in ``parameters`` with the model's own, ``described(out)``."""
@@ -283,7 +293,7 @@ def run_spec(case, label: str, spec: dict, described, python: str, yade_py: str,
         "integrator": "NewtonIntegrator(damping=0)", "gravity": [*case.gravity, 0.0],
         "kn": contact["kn"], "ks": contact["ks"], "cs": 0.0, "zeta": contact["zeta"],
         "cn_pairs": out["cn_pairs"], "frictionAngle": math.atan(contact["friction"]),
-        "walls": [{"wall": k, "utils.wall": {key: w[key] for key in ("position", "axis", "sense")},
+        "walls": [{"wall": k, **_wall_body(w),
                    "material": {"kn": 2.0 * contact["kn"], "cn": w.get("cn", 0.0), "ks": 2.0 * contact["ks"],
                                 "cs": 0.0},
                    "frictionAngle": math.atan(w["friction"])} for k, w in enumerate(spec["walls"])],

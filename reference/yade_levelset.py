@@ -236,11 +236,4 @@ def run(case, resolution: int = DEFAULT_RESOLUTION, *, timeout: float = DEFAULT_
         }
 
     label = engine_label("yade-levelset", resolution)
-    result = run_spec(case, label, spec, described, python, yade_py, timeout)
-    for entry, wall in zip(result.parameters["walls"], walls, strict=True):
-        if "levelset" in wall:  # an inclined wall: its box instead of utils.wall's arguments
-            del entry["utils.wall"]
-            entry["levelset_box"] = {"centre": wall["position"], "angle": wall["angle"],
-                                     "half_size": wall["half_size"], "reach": wall["reach"],
-                                     "spacing": wall["levelset"]["spacing"], "grid": wall["levelset"]["n"]}
-    return result
+    return run_spec(case, label, spec, described, python, yade_py, timeout)

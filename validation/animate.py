@@ -143,8 +143,7 @@ def seed_animations(ev, plot_dir: Path) -> dict[str, Path]:
         return {}
     tasks = []
     for case in ev.plan.cases:
-        results = {e: o.result for (c, e), o in ev.outcomes.items() if c == case.name and o.status == "ok"
-                   and e in ev.plan.engines and parse_engine(e)[0] != "analytic"}
+        results = {e: r for e, r in ev.case_results(case.name).items() if parse_engine(e)[0] != "analytic"}
         if results:
             tasks.append((scene(case, results, FRAMES), plot_dir / f"{case.name}_animation.gif"))
     workers = min(ev.plan.workers, len(tasks))

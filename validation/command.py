@@ -80,6 +80,16 @@ class Evaluation:
     ensembles: list = field(default_factory=list)  # an ensembles.Comparison per ensemble and metric
     frontier: list = field(default_factory=list)  # a frontier.Point per run of the accuracy–cost frontier
 
+    @property
+    def ensemble_rows(self) -> list[Row]:
+        """The ensembles' checks, one row per ensemble and metric."""
+        return [c.row for c in self.ensembles]
+
+    def case_results(self, name: str) -> dict:
+        """Engine label -> RunResult of each run of case ``name`` that succeeded, in the chosen engines."""
+        return {e: o.result for (c, e), o in self.outcomes.items()
+                if c == name and o.status == "ok" and e in self.plan.engines}
+
 
 def validated_case_paths() -> list[Path]:
     """The case files ``edem validate`` measures: the seed cases and the mass models."""
@@ -436,7 +446,7 @@ def failures(ev: Evaluation) -> list[str]:
         if r.status in FAILING:
             lines.append(f"{r.status.upper()} {r.case} {r.metric} [{r.engine}]: value {_fmt(r.value)} "
                          f"{r.unit}, sanity check {r.source}: {r.message}")
-    for r in ensemble_rows(ev):
+    for r in ev.ensemble_rows:
         if r.status in FAILING:
             lines.append(f"{r.status.upper()} ensemble {r.case} {r.metric} [{r.engine}]: {r.message}")
     for f in ev.family_results:
@@ -448,14 +458,9 @@ def failures(ev: Evaluation) -> list[str]:
     return lines
 
 
-def ensemble_rows(ev: Evaluation) -> list[Row]:
-    """The ensembles' checks, one row per ensemble and metric."""
-    return [c.row for c in ev.ensembles]
-
-
 def summary(ev: Evaluation) -> dict[str, int]:
     counts: dict[str, int] = {}
-    for status in [r.status for r in ev.rows + ev.mass_rows + ensemble_rows(ev)] + \
+    for status in [r.status for r in ev.rows + ev.mass_rows + ev.ensemble_rows] + \
             [f.status for f in ev.family_results] + [c["status"] for c in ev.claims]:
         counts[status] = counts.get(status, 0) + 1
     return counts

@@ -18,7 +18,7 @@ from pathlib import Path
 from edem.safety import staged
 
 from . import animate, ensembles, families, frontier, plots
-from .document import Cell, Doc, slug
+from .document import STATUSES, Cell, Doc, slug
 from .make_mass_cases import ENSEMBLE_BODIES, ENSEMBLE_SEEDS
 from .metrics import METRICS
 from .revision import revision_text
@@ -28,8 +28,8 @@ PRESERVED = ("bench",)
 KNOWN = ("index.md", "index.html", "results.csv", "claims.csv", "convergence.csv", "plots/*.png",
          "plots/*.gif", *(f"{name}/*" for name in PRESERVED))
 """Every file a report folder holds (what lets the report of an edem without manifests be replaced)."""
-STATUS_ORDER = ("pass", "explained", "fail", "error", "missing", "refused", "info", "not comparable",
-                "reference")
+STATUS_ORDER = STATUSES[:9]
+"""The statuses of a check, in the order the counts are listed (document.STATUSES adds the claims')."""
 FINDING_CASES = ("drop_ar20_mu05", "drop_ar15_mu05", "launch_ellipse")
 """The friction cases whose first impact tests the core's tangential compliance against yade-levelset."""
 FINDING_METRICS = ("impact1_vx", "impact1_vy", "impact1_omega")
@@ -175,18 +175,22 @@ SEVERITY = ("error", "fail", "missing", "explained", "pass", "refused", "not com
 """Worst first: the status a cell of the case × engine matrix shows."""
 COUNTED = ("pass", "explained", "fail", "error", "missing")
 """The statuses of the verdict's line of counts (the others follow it)."""
-FINDING_TITLE = "The tangential-compliance finding"
 
 
 def _worst(statuses) -> str | None:
     return min(statuses, key=lambda s: SEVERITY.index(s) if s in SEVERITY else len(SEVERITY), default=None)
 
 
+def _sections(ev) -> dict[str, str]:
+    """The section of each case's name: its own, or the tilt sweep's for a tilted drop."""
+    out = {c.name: c.name for c in ev.plan.cases + ev.plan.mass_cases}
+    return out | {c.name: "Tilt sweep" for c in ev.plan.tilt_cases}
+
+
 def _targets(ev) -> dict[str, str]:
     """The anchor of each name a failure line starts with: a case's section, the tilt sweep, convergence,
     the claims."""
-    out = {c.name: slug(c.name) for c in ev.plan.cases + ev.plan.mass_cases}
-    out.update({c.name: slug("Tilt sweep") for c in ev.plan.tilt_cases})
+    out = {name: slug(section) for name, section in _sections(ev).items()}
     return out | {"convergence": slug("Convergence"), "claim": slug("Claims")}
 
 
@@ -228,8 +232,7 @@ def _verdict(doc: Doc, ev, counts: dict, failed: list[str]):
 
 def _matrix(doc: Doc, ev):
     """Case × engine: each cell the worst status of the case's checks in the engine, linked to the case."""
-    section = {c.name: c.name for c in ev.plan.cases + ev.plan.mass_cases}
-    section.update({c.name: "Tilt sweep" for c in ev.plan.tilt_cases})
+    section = _sections(ev)
     statuses: dict[tuple[str, str], list[str]] = {}
     for r in ev.rows + ev.mass_rows:
         statuses.setdefault((section.get(r.case, r.case), r.engine), []).append(r.status)
@@ -310,8 +313,7 @@ def _cases(doc: Doc, ev, plot_dir: Path, animations: dict):
         rows = [r for r in ev.rows if r.case == case.name]
         left, right = Doc(), Doc()
         left.table(*_case_table(rows, ev.plan.engines))
-        results = {e: o.result for (c, e), o in ev.outcomes.items()
-                   if c == case.name and o.status == "ok" and e in ev.plan.engines}
+        results = ev.case_results(case.name)
         if results:
             right.img(plots.trajectories(case, results, plot_dir / f"{case.name}_trajectory.png"),
                       f"{case.name} trajectories")
@@ -467,7 +469,7 @@ def _write_csvs(ev, folder: Path):
            _repr(r.abs_error), _repr(r.rel_error),
            *((t.rtol, t.atol, t.bias, r.scale, r.status, t.status or "", t.reason) if (t := r.tolerance)
              else ("", "", "", r.scale, r.status, "", "")), r.message]
-          for r in ev.rows + ev.mass_rows + [c.row for c in ev.ensembles]])
+          for r in ev.rows + ev.mass_rows + ev.ensemble_rows])
     _csv(folder / "claims.csv", ["claim", "engine", "verdict", "status", "measured"],
          [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
     _csv(folder / "convergence.csv",
