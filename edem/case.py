@@ -19,6 +19,7 @@ from .errors import CaseError
 from .shapes import RECTANGLE, SHAPE_CODES, Shape
 
 DAMPING_MASSES = ("contact", "translational")
+WALL_POINTS = ("deepest", "mid-overlap")
 OVERLAP_TOLERANCE = 1e-3
 """Initial overlap (or wall penetration) allowed, as a fraction of the smaller body's smaller half-size."""
 
@@ -34,7 +35,8 @@ _TOP = {
     "bodies",
     "bodies_csv",
 }
-_CONTACT = {"stiffness", "restitution", "friction", "tangential_stiffness_ratio", "damping_mass"}
+_CONTACT = {"stiffness", "restitution", "friction", "tangential_stiffness_ratio", "damping_mass",
+            "wall_point"}
 _WALL = {"point", "normal", "friction"}
 _BODY = {"shape", "a", "b", "density", "position", "angle", "velocity", "spin"}
 CSV_COLUMNS = ("shape", "a", "b", "density", "x", "y", "angle", "vx", "vy", "spin")
@@ -47,6 +49,7 @@ class ContactLaw:
     friction: float = 0.0
     tangential_stiffness_ratio: float = 1.0
     damping_mass: str = "contact"
+    wall_point: str = "deepest"  # where a wall contact's force acts and its slip is taken: WALL_POINTS
 
     @property
     def tangential_stiffness(self) -> float:
@@ -310,6 +313,7 @@ def case_from_dict(data: dict, path=None) -> Case:
         friction=contact.number("friction", 0.0, nonnegative=True),
         tangential_stiffness_ratio=contact.number("tangential_stiffness_ratio", 1.0, positive=True),
         damping_mass=contact.string("damping_mass", "contact", DAMPING_MASSES),
+        wall_point=contact.string("wall_point", "deepest", WALL_POINTS),
     )
     if not 0.0 < law.restitution <= 1.0:
         contact.fail("restitution", f"must be in (0, 1], got {law.restitution}")

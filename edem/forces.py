@@ -30,9 +30,19 @@ compliant, the rigid-stick mass over-damps the rebound (−8 to −13 % in the f
 core left the same-law yade-levelset reference: not kept; README, Limitations.) The translational reduced
 mass (``"translational"``) ignores lever arms, as defined.
 
+Where (``wall_point``): a wall contact's force acts, and its velocity is taken, at the body's deepest point
+in the wall (``"deepest"``, the default: the seed's contact point) or half the depth back along the normal
+(``"mid-overlap"``: YADE's ScGeom contact point, spheres and level sets alike). The two differ by δ/2 in the
+friction force's lever arm and in the slip velocity (ω·δ/2); with friction that moves ω⁺ by up to ~2 % at
+k_n = 1e7 (``tests/test_explanations.py``). Between two bodies the point is the chord's (or the circles'
+overlap's) middle either way.
+
 Tangential: Cundall–Strack spring, F_t = −k_t ξ with ξ the stored tangential displacement, kept in the
 tangent plane as the contact turns, grown by the half-step slip velocity × dt (the midpoint rule: second
-order), and capped at μ F_n (Coulomb); on slip ξ is reset to the cap.
+order), and capped at μ F_n (Coulomb); on slip ξ is reset to the cap. A new contact's ξ grows by the slip
+× τ, its age within the step (τ = δ/δ̇ as for the dashpot), not × dt: with dt it depended on where in a step
+the contact started, an O(dt) error that stays in the spring (launch_circle's ω⁺ moved 1 % between two
+start phases at T_c/67; now < 0.01 %, ``tests/test_explanations.py``; YADE keeps that error).
 """
 
 from __future__ import annotations
@@ -43,7 +53,7 @@ import numpy as np
 
 from .jit import hypot, inline, kernel
 
-P_K, P_KT, P_ZETA, P_MU, P_DT, P_GX, P_GY, P_CONTACT_MASS, P_SKIN = range(9)
+P_K, P_KT, P_ZETA, P_MU, P_DT, P_GX, P_GY, P_CONTACT_MASS, P_SKIN, P_WALL_SHIFT = range(10)
 """Indices of the law's parameters in ``par`` (the kernels' and the reference loop's)."""
 PERSISTENT, NEW = 0, 1
 """A contact at a step: there the step before (or at the run's first force evaluation), or new."""
@@ -51,10 +61,11 @@ PERSISTENT, NEW = 0, 1
 
 def parameters(law, zeta: float, dt: float, gravity=(0.0, 0.0), skin: float = 0.0) -> np.ndarray:
     """``par`` for a case's contact law, its damping ratio and dt (gravity and skin for the kernels)."""
-    par = np.zeros(9)
+    par = np.zeros(10)
     par[[P_K, P_KT, P_ZETA, P_MU, P_DT, P_GX, P_GY, P_SKIN]] = (
         law.stiffness, law.tangential_stiffness, zeta, law.friction, dt, gravity[0], gravity[1], skin)
     par[P_CONTACT_MASS] = 1.0 if law.damping_mass == "contact" else 0.0
+    par[P_WALL_SHIFT] = 0.5 if law.wall_point == "mid-overlap" else 0.0
     return par
 
 
@@ -65,6 +76,8 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
     the new ξ; ``wall`` when j is a wall (its state unused), ``age`` PERSISTENT or NEW. ``vi``, ``vj`` are the
     bodies' half-step (vx, vy, ω), ``pi``, ``pj`` their predicted full-step ones (the dashpot's)."""
     k, kt, zeta, dt = par[P_K], par[P_KT], par[P_ZETA], par[P_DT]
+    if wall:  # (px, py) is the body's deepest point, in the wall by ``depth`` along n: "mid-overlap" moves it
+        px, py = px - par[P_WALL_SHIFT] * depth * nx, py - par[P_WALL_SHIFT] * depth * ny
     rix, riy = px - xi, py - yi
     cross_i = rix * ny - riy * nx  # r×n
     inv_mass = inv_mi
@@ -81,9 +94,10 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
         prx, pry = prx + pj[0] - pj[2] * rjy, pry + pj[1] + pj[2] * rjx
     vn = vrx * nx + vry * ny
     approach = -(prx * nx + pry * ny)
-    weight = 1.0
-    if age == NEW:  # the dashpot acts from τ = δ/δ̇ before the step's end (see the module docstring)
+    weight, slid = 1.0, dt
+    if age == NEW:  # the contact started τ = δ/δ̇ before the step's end (see the module docstring)
         weight = 0.5 + (depth / (-vn * dt) if -vn * dt > depth else 1.0)
+        slid = depth / -vn if -vn * dt > depth else dt
     slip_x, slip_y = vrx - vn * nx, vry - vn * ny
     length = hypot(xi0, xi1)
     along = xi0 * nx + xi1 * ny
@@ -91,7 +105,7 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
     turned = hypot(xi0, xi1)
     if turned > 0.0:
         xi0, xi1 = xi0 * (length / turned), xi1 * (length / turned)
-    xi0, xi1 = xi0 + slip_x * dt, xi1 + slip_y * dt
+    xi0, xi1 = xi0 + slip_x * slid, xi1 + slip_y * slid
     ftx, fty = -kt * xi0, -kt * xi1
     size = hypot(ftx, fty)
     rate = 2.0 * zeta * weight * approach  # times √(k m): the dashpot's force

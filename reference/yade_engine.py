@@ -175,6 +175,7 @@ def run_yade(case, name: str, resolution: int | None, spheres, *, own_mass: bool
             "cn": materials or "2ζ√(kn m*), m* = the body's mass on a wall, m_i m_j/(m_i + m_j) between "
                                 "bodies",
             "damping_mass": f"translational (the case asks {case.contact.damping_mass!r})",
+            "wall_point": f"mid-overlap, ScGeom's contact point (the case asks {case.contact.wall_point!r})",
             "mass_source": "YADE's own (own_mass=True)" if own_mass else "the 2D body's (m = ρ·area·1 m)",
             "bodies": [{"body": k, "shape": b.shape.kind, "spheres": spec["bodies"][k]["spheres"], **held}
                        for k, (b, held) in enumerate(zip(case.bodies, out["bodies"], strict=True))],

@@ -229,6 +229,7 @@ def run(case, resolution: int = DEFAULT_RESOLUTION, *, timeout: float = DEFAULT_
             "contact_law": "ViscElMat, Ip2_ViscElMat_ViscElMat_ViscElPhys (frictAngle MatchMaker), "
                            "Law2_ScGeom_ViscElPhys_Basic; each new contact's cn set by the worker",
             "cn": cn, "damping_mass": case.contact.damping_mass,
+            "wall_point": f"mid-overlap, ScGeom's contact point (the case asks {case.contact.wall_point!r})",
             "mass_source": "the 2D body's (m = ρ·area·1 m), imposed over the level set's own",
             "bodies": [{"body": k, "shape": b.shape.kind, "spacing": spec["bodies"][k]["levelset"]["spacing"],
                         "grid": spec["bodies"][k]["levelset"]["n"], **held}

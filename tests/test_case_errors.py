@@ -99,6 +99,11 @@ BAD = {
         "contact.damping_mass",
         "must be one of",
     ),
+    "bad wall point": (
+        GOOD.replace("restitution = 0.8", 'restitution = 0.8\nwall_point = "surface"'),
+        "contact.wall_point",
+        "must be one of",
+    ),
     "not TOML": ("duration = = 1", "file", "not valid TOML"),
     "no bodies": (GOOD.split("[[bodies]]")[0], "bodies", "no bodies"),
     "circle with b": (GOOD.replace("a = 0.01", "a = 0.01\nb = 0.02"), "bodies[0].b", "circle"),

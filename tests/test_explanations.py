@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from edem import guards
 from edem.case import load_case
 from edem.engines import run_engine
 from edem.restitution import clipped_duration, clipped_restitution, damping_ratio
 from edem_reference.impact_theory import wall_impact
-from edem_validation import families, metrics
+from edem_validation import compare, families, metrics
 
 CASES = Path(__file__).resolve().parents[1] / "validation" / "cases"
 
@@ -165,17 +166,17 @@ def test_clump_spheres_touch_together_when_the_overlap_spans_them():
         assert got[(1e9, n)]["impact1_omega"] == pytest.approx(theory, rel=0.01)
 
 
-def mid_overlap_spin_offset(case) -> tuple[float, float]:
-    """The core's first-impact ω⁺ on ``case`` (body 0 on the floor y = 0), and the change of ω⁺ predicted if
-    its friction force acted at mid-overlap (YADE's contact point) instead of at the deepest point: the
-    friction force F_x's lever arm shortens by δ/2, so Δω = −∫ F_x δ/2 dt / I along the core's own contact
-    history (F_x = m dvx/dt, δ from the pose; first order: the change's feedback on the slip is left out)."""
-    fine = replace(case, output_interval=case.duration / 20000)
-    result = run_engine("edem", fine)
-    body, track = fine.bodies[0], result.body_track(0)
-    depth = np.array([body.shape.support(a, (0.0, -1.0)) for a in track["angle"]]) - track["y"]
-    moment = body.mass * np.gradient(track["vx"], track["t"]) * np.maximum(depth, 0.0) / 2.0
-    return result.impacts[0]["post"]["omega"], -np.trapezoid(moment, track["t"]) / body.inertia
+def at_wall_point(case, wall_point: str):
+    return replace(case, contact=replace(case.contact, wall_point=wall_point))
+
+
+MID_OVERLAP_ROWS = {
+    "drop_ar15_mu05": "impact1_omega",
+    "drop_ar20_mu05": "impact1_omega",
+    "launch_circle": "rotation",
+}
+"""Rows of tolerances.toml that fail without the core's ``wall_point`` offset as their bias (yade-levelset
+takes its wall contacts at mid-overlap); launch_circle's ω⁺ has its own test (YADE's phase error)."""
 
 
 def stick_dashpot_restitution(case) -> float:
@@ -191,19 +192,62 @@ def stick_dashpot_restitution(case) -> float:
     return clipped_restitution(damping_ratio(law.restitution) * math.sqrt(mobility / rigid["M_nn"]))
 
 
-@pytest.mark.parametrize("name", ["drop_ar15_mu05", "drop_ar20_mu05"])
-def test_mid_overlap_contact_point_explains_yade_levelset_spin(name):
-    """yade-levelset's |ω⁺| on the friction drops is larger than the core's by the mid-overlap lever arm: the
-    offset predicted from the core's own contact history has the measured sign and size, and the prediction
-    is the bias of tolerances.toml's ω rows."""
-    case = families.first_impact(seed(name))
-    core, predicted = mid_overlap_spin_offset(case)
-    got = first(case, "yade-levelset")["impact1_omega"]
-    print(f"{name}: core ω+ {core:.3f}, yade-levelset:40 {got:.3f} (Δ {got - core:+.3f} rad/s), predicted "
-          f"Δ {predicted:+.3f} rad/s ({predicted / core:+.2%})")
-    assert np.sign(got - core) == np.sign(predicted)
-    assert abs(got - core - predicted) < 0.4 * abs(predicted)
-    assert abs(got - core) > 0.2  # above the resolution error of n = 40 (2|ω40 − ω80| ≤ 0.15 rad/s)
+def row_check(row, value, ref, bias):
+    return compare.within(value, ref, row.rtol, row.atol, bias=bias)
+
+
+@pytest.mark.parametrize("name", sorted(MID_OVERLAP_ROWS))
+def test_mid_overlap_wall_point_explains_yade_levelset(name):
+    """yade-levelset takes a wall contact's force and slip at mid-overlap (ScGeom), the core at the deepest
+    point. The core run with ``wall_point = "mid-overlap"`` is that model: its offset from the default core
+    is the row's bias in tolerances.toml (to 10 %), yade-levelset is nearer to it than to the default core,
+    and the row's check passes with the bias and fails without it."""
+    case, metric = seed(name), MID_OVERLAP_ROWS[name]
+    groups = metrics.groups_for(case)
+    deep, mid, yls = (metrics.extract(c, run_engine(spec, c), groups)[metric] for c, spec in
+                      ((case, "edem"), (at_wall_point(case, "mid-overlap"), "edem"), (case, "yade-levelset")))
+    core_is_value = not metric.startswith("impact1")  # those rows check the core against yade-levelset
+    row = compare.load_tolerances().lookup(name, metric, "edem" if core_is_value else "yade-levelset:40")
+    assert row.reference == ("yade-levelset" if core_is_value else "edem")
+    predicted = deep / mid - 1.0 if core_is_value else mid / deep - 1.0
+    value, ref = (deep, yls) if core_is_value else (yls, deep)
+    print(f"{name} {metric}: core deepest {deep:.5g}, mid-overlap {mid:.5g}, yade-levelset:40 {yls:.5g}; "
+          f"bias predicted {predicted:+.4f}, in tolerances.toml {row.bias:+.4f}")
+    assert row.bias == pytest.approx(predicted, rel=0.1)
+    assert abs(yls - mid) < abs(yls - deep)
+    assert row_check(row, value, ref, row.bias) and not row_check(row, value, ref, 0.0)
+
+
+def test_yade_levelset_phase_error_and_mid_overlap_in_the_launch_circle_spin():
+    """launch_circle's ω⁺ (slip 0.5 m/s at touch-down). YADE grows a new contact's shear spring by the
+    slip × the whole step, whatever part of the step the contact existed: an O(dt) error that depends on
+    where in a step the contact starts (the core grows it by slip × τ, τ = δ/δ̇). Four phases at the run's
+    dt: yade-levelset spreads by > 0.3 rad/s, the core by < 0.01; at dt/8 yade-levelset meets the
+    mid-overlap core within the resolution error of n = 40 (0.18 rad/s); the row's atol is that resolution
+    error plus the largest phase error, and its bias the mid-overlap offset."""
+    case = families.first_impact(seed("launch_circle"))
+    dt = guards.run_dt(seed("launch_circle"))
+    body = case.bodies[0]
+
+    def phased(frac, step):
+        lift = frac * abs(body.velocity[1]) * dt
+        moved = replace(body, position=(body.position[0], body.position[1] + lift))
+        return replace(case, dt=step, bodies=(moved,))
+
+    yls = [first(phased(f, dt), "yade-levelset")["impact1_omega"] for f in (0.0, 0.25, 0.5, 0.75)]
+    core = [first(phased(f, dt), "edem")["impact1_omega"] for f in (0.0, 0.25, 0.5, 0.75)]
+    fine = first(phased(0.0, dt / 8), "yade-levelset")["impact1_omega"]
+    mid = first(at_wall_point(phased(0.0, dt), "mid-overlap"), "edem")["impact1_omega"]
+    row = compare.load_tolerances().lookup("launch_circle", "impact1_omega", "yade-levelset:40")
+    resolution, phase = 0.18, max(abs(w - mid) for w in yls)
+    print(f"ω⁺ over 4 phases at dt = {dt:.3e} s: yade-levelset:40 {[round(w, 3) for w in yls]}, core "
+          f"{[round(w, 4) for w in core]}; yade-levelset at dt/8 {fine:.3f}; mid-overlap core {mid:.3f}, "
+          f"offset {mid / core[0] - 1:+.4f} (bias {row.bias:+.4f}); largest phase error {phase:.3f}, atol "
+          f"{row.atol}")
+    assert max(yls) - min(yls) > 0.3 and max(core) - min(core) < 0.01
+    assert abs(fine - mid) < resolution
+    assert row.bias == pytest.approx(mid / core[0] - 1.0, rel=0.1)
+    assert row.atol == pytest.approx(resolution + phase, abs=0.05)
 
 
 def test_frictionless_dashpot_mass_explains_the_high_stick_rebound():
