@@ -20,6 +20,8 @@ from .shapes import RECTANGLE, SHAPE_CODES, Shape
 
 DAMPING_MASSES = ("contact", "translational")
 WALL_POINTS = ("deepest", "mid-overlap")
+IMPACTS = ("all", "none")
+"""What a run records of its contact episodes: every one (summary.json's ``impacts``), or none."""
 OVERLAP_TOLERANCE = 1e-3
 """Initial overlap (or wall penetration) allowed, as a fraction of the smaller body's smaller half-size."""
 
@@ -30,6 +32,7 @@ _TOP = {
     "gravity",
     "dt",
     "output_interval",
+    "impacts",
     "contact",
     "walls",
     "bodies",
@@ -92,6 +95,7 @@ class Case:
     gravity: tuple[float, float] = (0.0, -9.81)
     dt: float | None = None
     output_interval: float | None = None
+    impacts: str = "all"
     path: Path | None = field(default=None, compare=False)
 
     def wall_friction(self, k: int) -> float:
@@ -354,6 +358,7 @@ def case_from_dict(data: dict, path=None) -> Case:
         gravity=top.vector("gravity", (0.0, -9.81)),
         dt=top.number("dt", positive=True, required=False),
         output_interval=top.number("output_interval", positive=True, required=False),
+        impacts=top.string("impacts", "all", IMPACTS),
         path=path,
     )
     _check_pairs(case)

@@ -12,6 +12,7 @@ option, an --out edem may not replace); 3 a reference engine is missing; 4 an en
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -37,6 +38,10 @@ def _run(args) -> int:
                         "(letters, digits, '.', '_' and '-' only, not '.' or '..'): rename it or give --out")
     out = Path(args.out) if args.out is not None else Path("out") / case.name / label.replace(":", "-")
     check_out(out, "run", force=args.force, known=RUN_FILES)  # before the run, which may take long
+    if args.threads is not None:
+        from .fast import thread_count
+
+        os.environ["EDEM_THREADS"] = str(thread_count(args.threads))  # the core's engine reads it
     result = run_engine(args.engine, case, max_body_steps=args.max_body_steps)
     write_run(result, out, force=args.force)
     first = result.impacts[0] if result.impacts else None
@@ -83,6 +88,10 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output folder (default: out/CASE/ENGINE)")
     r.add_argument("--max-body-steps", type=float, metavar="N",
                    help="refuse a run estimated above N body-steps (default: $EDEM_MAX_BODY_STEPS or 1e10)")
+    r.add_argument("--threads", metavar="N",
+                   help="the core's threads (default: $EDEM_THREADS, else all cores; fewer than "
+                        "edem.fast.PARALLEL_BODIES = 256 bodies run on one; the results are the same bit for "
+                        "bit)")
     add_force_argument(r)
     r.set_defaults(func=_run)
     _add_commands(sub)

@@ -3,38 +3,67 @@
 :class:`System` holds the arrays the kernels of :mod:`edem.kernels` advance (state, Verlet lists, the
 contact lists with their tangential springs). :func:`run_fast` drives it exactly as the reference path's
 loop runs: the kernels run many steps per call and come back to Python only where the reference path
-does something besides stepping: a trajectory sample, an energy check (every 64 steps), the last step, and
-a step where some body's set of contact partners changed, which the impact recorder must see (with the
-velocities of the step before, given to the recorder first when it missed that step).
+does something besides stepping: a trajectory sample, an energy check (every 64 steps) and the last step.
+Contact episodes are logged inside the kernels (a row per episode start or end, with the velocities the
+impact recorder needs) and replayed into it at the end, the log drained to Python whenever it fills up.
+
+Threads: :func:`thread_count` (``EDEM_THREADS``, else every core numba may use); a system of at least
+PARALLEL_BODIES bodies then steps with :func:`edem.kernels.advance_parallel`, fewer with the one-thread
+loop (a parallel loop's start costs more than a few bodies' work). Both give the same numbers bit for bit.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 
+import numba
 import numpy as np
 
 from . import __version__, forces, kernels
+from .errors import EdemError
 from .guards import Watch, run_dt, run_steps
 from .neighbors import VerletLists
 from .observables import kinetic_energy, potential_energy
-from .output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
+from .output import Episodes, RunResult, TrajectoryRecorder, final_states
 from .restitution import damping_ratio
 from .state import State
 from .timestep import contact_time, stability_limit
 
 CHECK_INTERVAL = 64
 """Steps between energy checks, as in the reference path."""
+PARALLEL_BODIES = 256
+"""Fewest bodies the parallel loop runs for."""
+LOG_ROWS = 1 << 16
+"""Rows of the kernels' episode log between two drains (more when one step changes more episodes)."""
 ENERGY_COLUMNS = ("t", "kinetic", "potential", "elastic", "total")
+
+
+def thread_count(requested: int | None = None) -> int:
+    """The kernels' thread count: ``requested``, else ``EDEM_THREADS``, else every core numba may use
+    (``NUMBA_NUM_THREADS``), at most that; EdemError naming the source if it is not a positive integer."""
+    source, value = ("--threads", requested) if requested is not None else (
+        "--threads (from EDEM_THREADS)", os.environ.get("EDEM_THREADS"))
+    if value is None:
+        return numba.config.NUMBA_NUM_THREADS
+    try:
+        count = int(value)
+    except ValueError:
+        count = 0
+    if count < 1:
+        raise EdemError(f"{source}: takes a positive integer, got {value!r}")
+    return min(count, numba.config.NUMBA_NUM_THREADS)
 
 
 class System:
     """A case's bodies, walls and contact law as the kernels' arrays, advanced in place on ``state``."""
 
-    def __init__(self, case, state: State, dt: float, skin: float | None = None):
+    def __init__(self, case, state: State, dt: float, skin: float | None = None, threads: int = 1):
         self.state = state
         n = state.n
+        self.threads = threads if n >= PARALLEL_BODIES else 1
+        self._advance = kernels.advance_parallel if self.threads > 1 else kernels.advance
         self.radius = np.array([b.shape.bounding_radius for b in case.bodies], dtype=float)
         self.wall_point = np.array([w.point for w in case.walls], dtype=float).reshape(-1, 2)
         self.wall_normal = np.array([np.asarray(w.normal) / math.hypot(*w.normal) for w in case.walls],
@@ -47,6 +76,8 @@ class System:
         self.vel_prev, self.scratch, self.body = np.zeros((n, 3)), np.zeros((n, 2)), np.zeros((n, 6))
         self.pred, self.history = np.zeros((n, 3)), np.zeros((n, 3))
         self.meta = np.zeros(kernels.META_SIZE, dtype=np.int64)
+        self.first, self.index = np.zeros((2, n + 1), dtype=np.int64), np.zeros((3, n + 1), dtype=np.int64)
+        self.logged: list[np.ndarray] = []
         self._allocate_contacts()
 
     def _allocate_contacts(self) -> None:
@@ -59,14 +90,20 @@ class System:
         if old:
             key[:, :old], xi[:, :old], depth[:, :old] = self.ckey, self.cxi, self.cdepth
         self.ckey, self.cxi, self.cdepth = key, xi, depth
+        self.slot_key, self.slots, self.rev = np.zeros(cap, dtype=np.int64), np.zeros((cap, 7)), \
+            np.zeros(cap, dtype=np.int64)
         self.events = np.zeros((2, cap), dtype=np.int64)
+        if not hasattr(self, "log"):
+            self.log = np.zeros((LOG_ROWS, kernels.LOG_WIDTH))
 
     def _arrays(self) -> tuple:
+        """The kernels' (state, shape, walls, par, force, torque, lists, contacts) (:mod:`edem.kernels`)."""
         s, li = self.state, self.lists
-        return (s.pos, s.angle, s.vel, s.omega, s.code, s.a, s.b, s.mass, s.inertia, self.radius,
-                self.wall_point, self.wall_normal, self.wall_mu, self.par, self.force, self.torque,
-                li.ref, li.pair_start, li.pair_j, li.pair_kind, li.pair_memo, li.wall_start, li.wall_idx,
-                self.ckey, self.cxi, self.cdepth)
+        return ((s.pos, s.angle, s.vel, s.omega), (s.code, s.a, s.b, s.mass, s.inertia, self.radius),
+                (self.wall_point, self.wall_normal, self.wall_mu), self.par, self.force, self.torque,
+                (li.ref, li.pair_start, li.pair_j, li.pair_kind, li.pair_memo, li.wall_start, li.wall_idx),
+                (self.ckey, self.cxi, self.cdepth, self.slot_key, self.slots, self.first, self.rev,
+                 self.index))
 
     def forces(self) -> None:
         """Forces and torques of the current state (a run's start: the velocities are full-step ones, every
@@ -76,48 +113,67 @@ class System:
         if self.lists.update(self.state.pos):
             self._allocate_contacts()
             self.meta[kernels.M_BUILDS] += 1
-        arrays = self._arrays()
         self.pred[:, :2], self.pred[:, 2] = self.state.vel, self.state.omega
-        kernels.contact_forces(*arrays[:16], *arrays[17:], self.body, self.pred, forces.PERSISTENT, self.meta)
+        kernels.contact_forces(*self._arrays(), self.body, self.pred, forces.PERSISTENT, self.meta)
         self.history[:, :2], self.history[:, 2] = self.force, self.torque
 
     def advance(self, steps: int, record: bool = False) -> int:
-        """Run up to ``steps`` steps; with ``record`` stop after a step whose contact partners changed
-        (then :attr:`changed` is True). Return the number of steps done."""
+        """Run ``steps`` steps; with ``record`` log every change of contact episodes (:meth:`replay`).
+        Return the number of steps done."""
         done = 0
         while done < steps:
-            done += kernels.advance(steps - done, record, *self._arrays(), self.events, self.vel_prev,
-                                    self.scratch, self.body, self.pred, self.history, self.meta)
+            if self.threads > 1:
+                numba.set_num_threads(self.threads)
+            work = (self.events, self.vel_prev, self.scratch, self.body, self.pred, self.history, self.log)
+            done += self._advance(steps - done, record, *self._arrays(), work, self.meta)
             status = self.meta[kernels.M_STATUS]
             if status == kernels.GROW:
                 self.lists.grow(int(self.meta[kernels.M_NEED_PAIRS]), int(self.meta[kernels.M_NEED_WALLS]))
                 self._allocate_contacts()
-            elif status == kernels.EVENT:
-                break
+            elif status == kernels.FULL:  # empty the log (grown if short), then log the step that did not fit
+                self._drain()
+                need = int(self.meta[kernels.M_STARTED] + self.meta[kernels.M_ENDED])
+                if need > len(self.log):
+                    self.log = np.zeros((need, kernels.LOG_WIDTH))
+                kernels.log_changes(self.state.n, len(self.wall_point), self.events, self.vel_prev,
+                                    self.state.vel, self.state.omega, self.meta[kernels.M_STEP], self.log,
+                                    self.meta)
         return done
 
-    @property
-    def changed(self) -> bool:
-        """Whether the last :meth:`advance` stopped at a change of contact partners."""
-        return self.meta[kernels.M_STATUS] == kernels.EVENT
+    def _drain(self) -> None:
+        count = self.meta[kernels.M_LOGGED]
+        if count:
+            self.logged.append(self.log[:count].copy())
+            self.meta[kernels.M_LOGGED] = 0
 
-    def partner_changes(self) -> tuple[list, list]:
-        """The (body, "wall:K" | "body:K") pairs that started and ended touching in the last step."""
-        stride = len(self.wall_point) + self.state.n
+    def episodes(self, dt: float) -> Episodes:
+        """The logged contact episodes as :class:`edem.output.Episodes`: a wall episode as (body, "wall:K"),
+        a two-body one as (i, "body:j") and (j, "body:i"), each starting at the step (t = step·dt) whose
+        start the log holds with the body's velocities before it, ending at its end's step with those after
+        it, as the reference loop's :class:`edem.output.ImpactRecorder` records them (in arrays: no Python
+        object per episode until one is read)."""
+        self._drain()
+        log = np.concatenate(self.logged) if self.logged else np.zeros((0, kernels.LOG_WIDTH))
+        self.logged = [log]
         n_walls = len(self.wall_point)
-
-        def partners(codes):
-            out = []
-            for code in codes.tolist():
-                i, p = divmod(code, stride)
-                if p < n_walls:
-                    out.append((i, f"wall:{p}"))
-                else:
-                    out += [(i, f"body:{p - n_walls}"), (p - n_walls, f"body:{i}")]
-            return out
-
-        return (partners(self.events[0, :self.meta[kernels.M_STARTED]]),
-                partners(self.events[1, :self.meta[kernels.M_ENDED]]))
+        i, p = np.divmod(log[:, kernels.L_EPISODE].astype(np.int64), n_walls + self.state.n)
+        pair = p >= n_walls
+        body = np.concatenate([i, p[pair] - n_walls])  # each row for body i, a pair's also for body j
+        other = np.concatenate([np.where(pair, np.char.add("body:", (p - n_walls).astype(str)),
+                                         np.char.add("wall:", p.astype(str))),
+                                np.char.add("body:", i[pair].astype(str))])
+        step = np.concatenate([log[:, kernels.L_STEP], log[pair, kernels.L_STEP]]).astype(np.int64)
+        kind = np.concatenate([log[:, kernels.L_KIND], log[pair, kernels.L_KIND]])
+        v = np.concatenate([log[:, kernels.L_VI:kernels.L_VI + 3], log[pair, kernels.L_VJ:kernels.L_VJ + 3]])
+        order = np.lexsort((kind, step, other, body))  # each (body, other): start, end, start, ... in time
+        body, other, step, kind, v = body[order], other[order], step[order], kind[order], v[order]
+        starts = np.flatnonzero(kind == kernels.STARTED)
+        after = np.minimum(starts + 1, len(kind) - 1)
+        closed = (starts + 1 < len(kind)) & (kind[after] == kernels.ENDED) & (body[after] == body[starts]) & \
+            (other[after] == other[starts])
+        t_end = np.where(closed, step[after] * dt, np.nan)
+        post = np.where(closed[:, None], v[after], np.nan)
+        return Episodes(body[starts], other[starts], step[starts] * dt, t_end, v[starts], post)
 
     def elastic_energy(self) -> float:
         return kernels.elastic_energy(self.ckey, self.cxi, self.cdepth, self.par, self.meta)
@@ -157,18 +213,16 @@ def _next_stop(traj: TrajectoryRecorder, step: int, steps: int, dt: float) -> in
 
 
 @np.errstate(over="ignore", invalid="ignore")  # overflow is what the watch reports, with a message
-def run_fast(case, dt: float | None = None) -> RunResult:
-    """Run ``case`` in the core on the compiled kernels; the same outputs as :func:`edem.simulate.run`."""
+def run_fast(case, dt: float | None = None, threads: int | None = None) -> RunResult:
+    """Run ``case`` in the core on the compiled kernels; the same outputs as :func:`edem.simulate.run`
+    (``threads``: see :func:`thread_count`)."""
     dt = dt if dt is not None else run_dt(case)
     steps = run_steps(case, dt)
     state = State.from_case(case)
     watch = Watch(case, state, dt, steps)
     watch.check_motion(state, 0.0)
-    system = System(case, state, dt)
+    system = System(case, state, dt, threads=thread_count(threads))
     traj = TrajectoryRecorder(state.n, case.sample_interval)
-    impacts = ImpactRecorder(state.velocities())
-    partners: set = set()
-    reported = 0
     energy_rows = []
     start = time.perf_counter()
 
@@ -187,18 +241,8 @@ def run_fast(case, dt: float | None = None) -> RunResult:
     step = 0
     while step < steps:
         stop = _next_stop(traj, step, steps, dt)
-        step += system.advance(stop - step, record=True)
+        step += system.advance(stop - step, record=case.impacts == "all")
         t = step * dt
-        if system.changed:
-            if reported != step - 1:
-                impacts.step((step - 1) * dt, system.vel_prev, partners)
-            started, ended = system.partner_changes()
-            partners.difference_update(ended)
-            partners.update(started)
-            impacts.step(t, state.velocities(), partners)
-            reported = step
-        if step != stop:
-            continue
         if traj.due(t) or step == steps:
             row = energies(t)
             check(t, row[4])
@@ -211,11 +255,12 @@ def run_fast(case, dt: float | None = None) -> RunResult:
     return RunResult(
         case=case.name, engine="edem", engine_version=f"edem {__version__} (kernels)", dt=dt,
         steps=steps, wall_time_s=wall, trajectory=traj.finish(steps * dt, state.table()),
-        impacts=impacts.finish(), final=final_states(state.table()),
+        impacts=system.episodes(dt), final=final_states(state.table()),
         parameters={"path": "kernels", "stiffness": case.contact.stiffness,
                     "tangential_stiffness": case.contact.tangential_stiffness,
                     "damping_ratio": float(system.par[forces.P_ZETA]),
-                    "damping_mass": case.contact.damping_mass,
+                    "damping_mass": case.contact.damping_mass, "wall_point": case.contact.wall_point,
+                    "impacts_recorded": case.impacts, "threads": system.threads,
                     "contact_time": contact_time(case), "stability_limit": stability_limit(case),
                     "integrator": "velocity Verlet (kick-drift-kick)", "skin": system.lists.skin,
                     "neighbour_builds": system.builds, "pairs_followed": system.settled[0],

@@ -12,7 +12,9 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import types
 
+import numba
 from numba import njit
 from numba.core.caching import CacheImpl, InTreeCacheLocator
 
@@ -45,9 +47,27 @@ class _CoreLocator(InTreeCacheLocator):
 if _CoreLocator not in CacheImpl._locator_classes:
     CacheImpl._locator_classes.insert(0, _CoreLocator)
 
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    # OpenMP first: numba's default prefers TBB, and with Debian 12's libtbb (installed with YADE) the
+    # parallel loop's steps grew slower with every call (0.3 → 4.6 ms per step of a 600-body pour at 2
+    # threads, against 0.06 ms with OpenMP and 0.19 ms on one thread).
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
+
 kernel = njit(cache=True, error_model="numpy")
 """Decorator of the kernels: compiled once and cached; IEEE division (inf and NaN, no exceptions)."""
+parallel_kernel = njit(cache=True, error_model="numpy", parallel=True)
+"""The same, with its ``prange`` loops run on numba's threads (:func:`edem.kernels.advance_parallel`)."""
 inline = njit(cache=True, error_model="numpy", inline="always")
+
+
+def parallel_twin(py_func, name: str, **calls):
+    """``py_func`` compiled with :data:`parallel_kernel` under another ``name`` (numba caches a function by
+    its qualified name, so one source compiled two ways needs two names), the compiled functions it calls
+    replaced by ``calls`` (their parallel twins: numba cannot inline a function holding parallel loops)."""
+    code = py_func.__code__.replace(co_name=name, co_qualname=name)
+    twin = types.FunctionType(code, dict(py_func.__globals__, **calls), name, py_func.__defaults__)
+    twin.__qualname__, twin.__module__, twin.__doc__ = name, py_func.__module__, py_func.__doc__
+    return parallel_kernel(twin)
 """Decorator of the small helpers, inlined into their callers (a call with many array arguments costs)."""
 
 

@@ -11,58 +11,72 @@ The contact list of a step is built in the reference loop's order (body i ascend
 partners j > i ascending), so every force is summed in the same order. A contact's key is
 ``i·(4 n_walls + n) + p`` with ``p = 4 w + feature`` for wall w (the feature is the corner of a rectangle,
 0 otherwise) and ``p = 4 n_walls + j`` for body j: keys ascend along the list, and the tangential spring ξ
-of a persistent contact is found in the previous step's list by a merge (a contact not found there is new:
-its dashpot's first-step weight, :mod:`edem.forces`). A step is kick–drift–kick velocity Verlet, with each
-body's predicted full-step velocity for the dashpots; the neighbour lists (:mod:`edem.neighbors`) are
-rebuilt at the start of a step when the positions the step will reach are more than skin/2 from the last
-build. Arrays are read and written in the loops of :func:`contact_forces` and :func:`advance` alone (the
-helpers take and return scalars and tuples).
+of a persistent contact is found in body i's part of the previous step's list (``first``) by a merge (a
+contact not found there is new: its dashpot's first-step weight, :mod:`edem.forces`). Each body's
+contacts are found and their forces computed independently of the others' (into its own slots), then the
+list is compacted and each body's force gathered from its contacts in the list's order
+(:func:`contact_forces`): the same sums in the same order whatever the number of threads, so
+:func:`advance_parallel` gives the numbers of :func:`advance` bit for bit. A step is kick–drift–kick
+velocity Verlet, with each body's predicted full-step velocity for the dashpots; the neighbour lists
+(:mod:`edem.neighbors`) are rebuilt at the start of a step when the positions the step will reach are more
+than skin/2 from the last build. Arrays are read and written in the loops of the kernels alone (the
+helpers take and return scalars and tuples); the kernels take their arrays in tuples (``state``,
+``shape``, ``walls``, ``lists``, ``contacts``, ``work``: see :func:`contact_forces`, :func:`advance`).
+Contact episodes are logged in the loop (:func:`log_changes`) for :meth:`edem.fast.System.episodes`.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba import prange
+
 from .follow import FOLLOWED, NOTHING, SEEDED, _pair_step
 from .forces import NEW, P_DT, P_GX, P_GY, P_K, P_KT, P_MU, P_SKIN, PERSISTENT, _contact_force
 from .geometry import _wall_contact
-from .jit import inline, kernel
+from .jit import inline, kernel, parallel_twin
 from .neighbors import build_pairs, build_walls
 from .shapes import RECTANGLE
 
 # counters and flags (meta[...])
 M_SIDE, M_CONTACTS, M_PREVIOUS, M_REPORTED, M_STARTED, M_ENDED, M_STATUS, M_BUILDS, M_NEED_PAIRS, \
-    M_NEED_WALLS, M_FOLLOWED, M_SEEDED = range(12)
-META_SIZE = 12
+    M_NEED_WALLS, M_FOLLOWED, M_SEEDED, M_LOGGED, M_STEP = range(14)
+META_SIZE = 14
 # status after advance()
-DONE, EVENT, GROW = 0, 1, 2
+DONE, FULL, GROW = 0, 1, 2
+# a row of the episode log: the step, the episode (i·(n_walls + n) + (w | n_walls + j)), STARTED or ENDED,
+# then body i's and body j's (vx, vy, ω): before the step for a start, after it for an end
+L_STEP, L_EPISODE, L_KIND, L_VI, L_VJ = 0, 1, 2, 3, 6
+LOG_WIDTH = 9
+STARTED, ENDED = 0, 1
+CHUNK = 32
+"""Bodies per block of the contact search's parallel loop."""
 
 
 @kernel
-def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point, wall_normal,
-                   wall_mu, par, force, torque, pair_start, pair_j, pair_kind, pair_memo, wall_start,
-                   wall_idx, ckey, cxi, cdepth, body, pred, fresh, meta):
-    """Forces and torques at the current positions with the current (half-step) velocities and the
-    predicted full-step velocities ``pred`` (n, 3) for the dashpots, gravity included; a contact not in the
-    previous list has age ``fresh`` (:data:`edem.forces.NEW` in a step, PERSISTENT at a run's start). The
-    new contact list goes to the other side of ``ckey``/``cxi``/``cdepth``, which ``meta`` then names.
-    ``body`` (n, 6) receives each body's cos θ, sin θ, 1/m, 1/I, 1/a², 1/b²; ``pair_kind``, ``pair_memo``
-    what each candidate pair leaves for the next step (:func:`_pair_step`)."""
-    n, n_walls = pos.shape[0], wall_point.shape[0]
-    stride = 4 * n_walls + n
-    old_side, n_old = meta[M_SIDE], meta[M_CONTACTS]
-    new_side = 1 - old_side
-    for i in range(n):
-        force[i, 0], force[i, 1] = mass[i] * par[P_GX], mass[i] * par[P_GY]
-        torque[i] = 0.0
-        body[i, 0], body[i, 1] = math.cos(angle[i]), math.sin(angle[i])
-        body[i, 2], body[i, 3] = 1.0 / mass[i], 1.0 / inertia[i]
-        body[i, 4], body[i, 5] = 1.0 / (a[i] * a[i]), 1.0 / (b[i] * b[i])
-    nc = old = followed = seeded = 0
-    for i in range(n):
+def _bodies_contacts(lo, hi, state, shape, walls, par, lists, contacts, body, pred, fresh, old_side):
+    """Bodies lo ≤ i < hi: each one's contacts (its walls, then its partners j > i: the reference path's
+    order) with their forces into its slots of ``slot_key``/``slots``, and their count into ``index[0, i]``
+    (see :func:`contact_forces`); (pairs followed, pairs settled by the seed's test). A call, not inlined:
+    numba's parallel passes fail on the inlined body, so the parallel loop runs over blocks of CHUNK bodies,
+    one call each. (The tuples are unpacked once per call: per body, each array's reference count would
+    cost more than a body's candidates.)"""
+    pos, vel, omega = state[0], state[2], state[3]
+    code, a, b, radius = shape[0], shape[1], shape[2], shape[5]
+    wall_point, wall_normal, wall_mu = walls
+    _, pair_start, pair_j, pair_kind, pair_memo, wall_start, wall_idx = lists
+    ckey, cxi, slot_key, slots, first = contacts[0], contacts[1], contacts[3], contacts[4], contacts[5]
+    n_walls = wall_point.shape[0]
+    stride = 4 * n_walls + pos.shape[0]
+    index = contacts[7]
+    followed = seeded = 0
+    for i in range(lo, hi):
         xi, yi, ci, si = pos[i, 0], pos[i, 1], body[i, 0], body[i, 1]
         features = 4 if code[i] == RECTANGLE else 1
         n_wall = (wall_start[i + 1] - wall_start[i]) * features
+        slot = base = 4 * wall_start[i] + pair_start[i]
+        old, n_old = first[old_side, i], first[old_side, i + 1]  # body i's contacts in the previous list
         for q in range(n_wall + pair_start[i + 1] - pair_start[i]):
             if q < n_wall:  # this body's walls first, then its partners j > i: the reference path's order
                 w, feature = wall_idx[wall_start[i] + q // features], q % features
@@ -71,7 +85,8 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
                                               wall_point[w, 1], nx, ny, feature)
                 if not depth > 0.0:  # as wall_geometry: a contact where depth > 0 (not NaN)
                     continue
-                j, key, mu, nx, ny = i, i * stride + 4 * w + feature, wall_mu[w], -nx, -ny
+                j = i  # (the wall plays body j: its state is not used)
+                key, mu, nx, ny = i * stride + 4 * w + feature, wall_mu[w], -nx, -ny
             else:
                 pair = pair_start[i] + q - n_wall
                 j = pair_j[pair]
@@ -107,20 +122,98 @@ def contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wa
                 (vel[i, 0], vel[i, 1], omega[i]), (pred[i, 0], pred[i, 1], pred[i, 2]), body[i, 2],
                 body[i, 3], pos[j, 0], pos[j, 1], (vel[j, 0], vel[j, 1], omega[j]),
                 (pred[j, 0], pred[j, 1], pred[j, 2]), body[j, 2], body[j, 3])
-            force[i, 0] -= fx
-            force[i, 1] -= fy
-            torque[i] -= ti
-            if j != i:
-                force[j, 0] += fx
-                force[j, 1] += fy
-                torque[j] += tj
-            ckey[new_side, nc] = key
-            cxi[new_side, nc, 0], cxi[new_side, nc, 1] = xi0, xi1
-            cdepth[new_side, nc] = depth
-            nc += 1
-    meta[M_SIDE], meta[M_PREVIOUS], meta[M_CONTACTS] = new_side, n_old, nc
+            slot_key[slot] = key
+            slots[slot, 0], slots[slot, 1], slots[slot, 2], slots[slot, 3] = fx, fy, ti, tj
+            slots[slot, 4], slots[slot, 5], slots[slot, 6] = xi0, xi1, depth
+            slot += 1
+        index[0, i] = slot - base
+    return followed, seeded
+
+
+@kernel
+def contact_forces(state, shape, walls, par, force, torque, lists, contacts, body, pred, fresh, meta):
+    """Forces and torques at the current positions with the current (half-step) velocities and the
+    predicted full-step velocities ``pred`` (n, 3) for the dashpots, gravity included; a contact not in the
+    previous list has age ``fresh`` (:data:`edem.forces.NEW` in a step, PERSISTENT at a run's start). The
+    new contact list goes to the other side of ``ckey``/``cxi``/``cdepth`` (body i's contacts from
+    ``first[side, i]``), which ``meta`` then names. ``body`` (n, 6) receives each body's cos θ, sin θ, 1/m,
+    1/I, 1/a², 1/b²; ``pair_kind``, ``pair_memo`` what each candidate pair leaves for the next step
+    (:func:`_pair_step`).
+
+    In three passes, each over the bodies (in parallel where compiled so): body i's contacts (its walls,
+    then its partners j > i) into its own slots of ``slot_key``/``slots`` (fx, fy, ri × f, rj × f, ξx, ξy,
+    δ), from 4·wall_start[i] + pair_start[i]; then the list, compacted in key order; then each body's force
+    gathered from its contacts in the list's order (those with a body i < it, then its own), so that every
+    sum is taken in the same order whatever the number of threads: the trajectories are bit for bit the
+    same. ``rev``/``index`` hold the gather's index of the contacts each body has with bodies before it.
+
+    The arrays come in tuples (see :data:`edem.fast.System`; a compiled call takes at most 30 arguments
+    to be inlined): ``state`` (pos, angle, vel, omega), ``shape`` (code, a, b, mass, inertia, radius),
+    ``walls`` (point, normal, μ), ``lists`` (the neighbour lists: ref, pair_start, pair_j, pair_kind,
+    pair_memo, wall_start, wall_idx), ``contacts`` (ckey, cxi, cdepth, slot_key, slots, first, rev, index).
+    """
+    pos, angle, vel, omega = state
+    code, a, b, mass, inertia, radius = shape
+    wall_point, wall_normal, wall_mu = walls
+    _, pair_start, pair_j, pair_kind, pair_memo, wall_start, wall_idx = lists
+    ckey, cxi, cdepth, slot_key, slots, first, rev, index = contacts
+    n, n_walls = pos.shape[0], wall_point.shape[0]
+    stride = 4 * n_walls + n
+    old_side = meta[M_SIDE]
+    new_side = 1 - old_side
+    for i in prange(n):
+        body[i, 0], body[i, 1] = math.cos(angle[i]), math.sin(angle[i])
+        body[i, 2], body[i, 3] = 1.0 / mass[i], 1.0 / inertia[i]
+        body[i, 4], body[i, 5] = 1.0 / (a[i] * a[i]), 1.0 / (b[i] * b[i])
+    followed = seeded = 0
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        lo = np.int64(chunk) * CHUNK  # a parallel loop's index is unsigned: uint64 with int64 gives float64
+        settled_f, settled_s = _bodies_contacts(lo, min(n, lo + CHUNK), state, shape, walls, par, lists,
+                                                contacts, body, pred, fresh, old_side)
+        followed += settled_f
+        seeded += settled_s
+    total = 0
+    for i in range(n + 1):
+        index[1, i] = 0
+    for i in range(n):  # the compacted list's start of each body, and its contacts with bodies before it
+        first[new_side, i] = total
+        total += index[0, i]
+        base = 4 * wall_start[i] + pair_start[i]
+        for s in range(base, base + index[0, i]):
+            p = slot_key[s] % stride
+            if p >= 4 * n_walls:
+                index[1, p - 4 * n_walls + 1] += 1
+    first[new_side, n] = total
+    for i in range(n):
+        index[1, i + 1] += index[1, i]
+        index[2, i] = index[1, i]
+    for i in range(n):  # those contacts' slots, in the list's order
+        base = 4 * wall_start[i] + pair_start[i]
+        for s in range(base, base + index[0, i]):
+            p = slot_key[s] % stride
+            if p >= 4 * n_walls:
+                j = p - 4 * n_walls
+                rev[index[2, j]] = s
+                index[2, j] += 1
+    for i in prange(n):  # the list; gravity, + the force of each contact (h, i) with h < i, − i's own
+        base = 4 * wall_start[i] + pair_start[i]
+        for m in range(index[0, i]):
+            c, s = first[new_side, i] + m, base + m
+            ckey[new_side, c], cdepth[new_side, c] = slot_key[s], slots[s, 6]
+            cxi[new_side, c, 0], cxi[new_side, c, 1] = slots[s, 4], slots[s, 5]
+        fx, fy, t = mass[i] * par[P_GX], mass[i] * par[P_GY], 0.0
+        for r in range(index[1, i], index[1, i + 1]):
+            s = rev[r]
+            fx, fy, t = fx + slots[s, 0], fy + slots[s, 1], t + slots[s, 3]
+        for s in range(base, base + index[0, i]):
+            fx, fy, t = fx - slots[s, 0], fy - slots[s, 1], t - slots[s, 2]
+        force[i, 0], force[i, 1], torque[i] = fx, fy, t
+    meta[M_SIDE], meta[M_PREVIOUS], meta[M_CONTACTS] = new_side, meta[M_CONTACTS], total
     meta[M_FOLLOWED] += followed
     meta[M_SEEDED] += seeded
+
+
+contact_forces_parallel = parallel_twin(contact_forces.py_func, "contact_forces_parallel")
 
 
 @inline
@@ -161,6 +254,28 @@ def episode_changes(ckey, n, n_walls, events, meta) -> bool:
 
 
 @kernel
+def log_changes(n, n_walls, events, vel_prev, vel, omega, now, log, meta) -> None:
+    """Append the episodes :func:`episode_changes` found after step ``now`` to ``log`` (rows from
+    ``meta[M_LOGGED]``; the caller made room for them): a start with both bodies' velocities before the step
+    (``vel_prev``), an end with those after it."""
+    row, span = meta[M_LOGGED], n_walls + n
+    for kind, count in ((STARTED, meta[M_STARTED]), (ENDED, meta[M_ENDED])):
+        for m in range(count):
+            e = events[kind, m]
+            i, p = e // span, e % span
+            j = i if p < n_walls else p - n_walls
+            log[row, L_STEP], log[row, L_EPISODE], log[row, L_KIND] = now, e, kind
+            for col, k in ((L_VI, i), (L_VJ, j)):
+                if kind == STARTED:
+                    log[row, col], log[row, col + 1], log[row, col + 2] = vel_prev[k, 0], vel_prev[k, 1], \
+                        vel_prev[k, 2]
+                else:
+                    log[row, col], log[row, col + 1], log[row, col + 2] = vel[k, 0], vel[k, 1], omega[k]
+            row += 1
+    meta[M_LOGGED] = row
+
+
+@kernel
 def elastic_energy(ckey, cxi, cdepth, par, meta) -> float:
     """Energy in the normal and tangential springs of the current contacts (J per metre)."""
     side, total = meta[M_SIDE], 0.0
@@ -188,33 +303,41 @@ def rebuild(pos, radius, wall_point, wall_normal, par, ref, pair_start, pair_j, 
 
 
 @kernel
-def advance(steps, record, pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point,
-            wall_normal, wall_mu, par, force, torque, ref, pair_start, pair_j, pair_kind, pair_memo,
-            wall_start, wall_idx, ckey, cxi, cdepth, events, vel_prev, scratch, body, pred, history,
-            meta) -> int:
+def advance(steps, record, state, shape, walls, par, force, torque, lists, contacts, work, meta) -> int:
     """Run up to ``steps`` velocity-Verlet steps (``force``, ``torque`` hold the last step's, ``history``
-    (n, 3) the force and torque of the step before); return how many were done. Stops early (status
-    ``EVENT``) after a step whose episodes changed when ``record`` (the velocities before that step then in
-    ``vel_prev``), or before a step (status ``GROW``) when the neighbour arrays must grow."""
+    (n, 3) the force and torque of the step before); return how many were done. With ``record`` every
+    change of contact episodes goes to ``log`` (:func:`log_changes`); when a step's changes do not fit, it
+    stops after that step (status ``FULL``, the changes left in ``events`` for the caller to log once it has
+    emptied ``log``). Stops before a step (status ``GROW``) when the neighbour arrays must grow.
+    ``meta[M_STEP]`` counts the steps done over the calls. Every loop over the bodies is independent per
+    body (in parallel in :func:`advance_parallel`). The tuples as in :func:`contact_forces`, and ``work``:
+    (events, vel_prev, scratch, body, pred, history, log)."""
+    pos, angle, vel, omega = state
+    radius, mass, inertia = shape[5], shape[3], shape[4]
+    wall_point, wall_normal = walls[0], walls[1]
+    ref, pair_start, pair_j, pair_kind, _, wall_start, wall_idx = lists
+    ckey = contacts[0]
+    events, vel_prev, scratch, body, pred, history, log = work
     n = pos.shape[0]
     dt = par[P_DT]
     half = 0.5 * dt
     limit = 0.25 * par[P_SKIN] ** 2
     for step in range(steps):
-        far, finite = False, True
-        for i in range(n):  # where the drift will take each body (same arithmetic as below)
+        far = bad = 0
+        for i in prange(n):  # where the drift will take each body (same arithmetic as below)
             scratch[i, 0] = pos[i, 0] + dt * (vel[i, 0] + half * force[i, 0] / mass[i])
             scratch[i, 1] = pos[i, 1] + dt * (vel[i, 1] + half * force[i, 1] / mass[i])
             dx, dy = scratch[i, 0] - ref[i, 0], scratch[i, 1] - ref[i, 1]
-            far = far or dx * dx + dy * dy > limit
-            finite = finite and math.isfinite(scratch[i, 0]) and math.isfinite(scratch[i, 1])
+            far += 1 if dx * dx + dy * dy > limit else 0
+            bad += 0 if math.isfinite(scratch[i, 0]) and math.isfinite(scratch[i, 1]) else 1
         # a run that blew up keeps its lists (binning NaN would index outside the grid); the caller's
         # checks stop it as the reference path's do
-        if far and finite and not rebuild(scratch, radius, wall_point, wall_normal, par, ref, pair_start,
-                                          pair_j, pair_kind, wall_start, wall_idx, ckey.shape[1], meta):
+        if far > 0 and bad == 0 and not rebuild(scratch, radius, wall_point, wall_normal, par, ref,
+                                                pair_start, pair_j, pair_kind, wall_start, wall_idx,
+                                                ckey.shape[1], meta):
             meta[M_STATUS] = GROW
             return step
-        for i in range(n):
+        for i in prange(n):
             if record:
                 vel_prev[i, 0], vel_prev[i, 1], vel_prev[i, 2] = vel[i, 0], vel[i, 1], omega[i]
             vel[i, 0] += half * force[i, 0] / mass[i]
@@ -229,15 +352,21 @@ def advance(steps, record, pos, angle, vel, omega, code, a, b, mass, inertia, ra
             pos[i, 0] += dt * vel[i, 0]
             pos[i, 1] += dt * vel[i, 1]
             angle[i] += dt * omega[i]
-        contact_forces(pos, angle, vel, omega, code, a, b, mass, inertia, radius, wall_point, wall_normal,
-                       wall_mu, par, force, torque, pair_start, pair_j, pair_kind, pair_memo, wall_start,
-                       wall_idx, ckey, cxi, cdepth, body, pred, NEW, meta)
-        for i in range(n):
+        contact_forces(state, shape, walls, par, force, torque, lists, contacts, body, pred, NEW, meta)
+        for i in prange(n):
             vel[i, 0] += half * force[i, 0] / mass[i]
             vel[i, 1] += half * force[i, 1] / mass[i]
             omega[i] += half * torque[i] / inertia[i]
+        meta[M_STEP] += 1
         if record and episode_changes(ckey, n, wall_point.shape[0], events, meta):
-            meta[M_STATUS] = EVENT
-            return step + 1
+            if meta[M_LOGGED] + meta[M_STARTED] + meta[M_ENDED] > log.shape[0]:
+                meta[M_STATUS] = FULL
+                return step + 1
+            log_changes(n, wall_point.shape[0], events, vel_prev, vel, omega, meta[M_STEP], log, meta)
     meta[M_STATUS] = DONE
     return steps
+
+
+advance_parallel = parallel_twin(advance.py_func, "advance_parallel", contact_forces=contact_forces_parallel)
+"""The time loop with its body loops in parallel (numba's prange; the sums are per body: the same numbers
+bit for bit as :func:`advance`)."""

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,7 +29,7 @@ class RunResult:
     steps: int
     wall_time_s: float
     trajectory: dict[str, np.ndarray]
-    impacts: list[dict]
+    impacts: Sequence[dict]  # a list, or the core's compact Episodes
     final: list[dict]
     parameters: dict = field(default_factory=dict)
     energy: dict[str, np.ndarray] | None = None
@@ -127,6 +128,32 @@ class ImpactRecorder:
         return sorted(episodes, key=lambda e: (e["t_start"], e["body"], e["other"]))
 
 
+class Episodes(Sequence):
+    """Contact episodes held as arrays (the core's fast path: a packed bed of 64000 bodies has ~270k of
+    them), each item the dict :class:`ImpactRecorder` makes: ``body``, ``other``, ``t_start``, ``t_end``,
+    ``pre``, ``post`` (``t_end`` and ``post`` None while open). ``other`` is a string array, ``pre`` and
+    ``post`` (n, 3) arrays of (vx, vy, ω) (``post`` NaN while open); sorted as ImpactRecorder sorts."""
+
+    def __init__(self, body, other, t_start, t_end, pre, post):
+        order = np.lexsort((other, body, t_start))
+        self.body, self.other, self.pre, self.post = body[order], other[order], pre[order], post[order]
+        self.t_start, self.t_end = t_start[order], t_end[order]
+
+    def __len__(self) -> int:
+        return len(self.body)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[m] for m in range(*k.indices(len(self)))]
+        closed = not math.isnan(self.t_end[k])
+        return {"body": int(self.body[k]), "other": str(self.other[k]), "t_start": float(self.t_start[k]),
+                "t_end": float(self.t_end[k]) if closed else None, "pre": _velocity(self.pre[k]),
+                "post": _velocity(self.post[k]) if closed else None}
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Sequence) and list(self) == list(other)
+
+
 def final_states(state: np.ndarray) -> list[dict]:
     return [
         {"body": k, **{name: float(v) for name, v in zip(STATE_FIELDS, row, strict=True)}}
@@ -163,8 +190,19 @@ def write_run(result: RunResult, out: Path, force: bool = False) -> Path:
                 comments="",
                 fmt="%.17g",
             )
-        (tmp / "summary.json").write_text(json.dumps(result.summary(), indent=1) + "\n")
+        _write_summary(result.summary(), tmp / "summary.json")
     return Path(out)
+
+
+def _write_summary(summary: dict, path: Path) -> None:
+    """``summary`` as JSON, its contact episodes written one per line as they come (no list of them all)."""
+    impacts = summary.pop("impacts")
+    head = json.dumps(summary, indent=1)
+    with open(path, "w") as out:
+        out.write(head[:-2] + ',\n "impacts": [')
+        for k, episode in enumerate(impacts):
+            out.write(("\n  " if k == 0 else ",\n  ") + json.dumps(episode))
+        out.write("\n ]\n}\n")
 
 
 def read_summary(out: Path) -> dict:

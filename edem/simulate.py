@@ -179,7 +179,8 @@ def run(case, *, dt: float | None = None) -> RunResult:
         f, tq = forces(state, dt, predicted, NEW)
         state.vel += (0.5 * dt) * f / state.mass[:, None]
         state.omega += (0.5 * dt) * tq / state.inertia
-        impacts.step(t, state.velocities(), forces.partners())
+        if case.impacts == "all":
+            impacts.step(t, state.velocities(), forces.partners())
         if traj.due(t) or step == steps:
             row = energies(t)
             check(t, row[4], step)

@@ -1,10 +1,11 @@
-"""Times YADE on the bench's bed: ``python3 -I yade_bench_worker.py SCENE.json RESULT.json YADE_PY KIND``.
+"""Times YADE on a bench scene: ``python3 -I yade_bench_worker.py SCENE.json RESULT.json YADE_PY KIND``.
 
-Runs inside Debian's own python3 (OMP_NUM_THREADS=1 set by the caller); imports neither edem nor numpy and
-reads everything from the scene that validation/bench.py writes: bodies (semi-axes, centre, angle, true 2D
-mass and moment of inertia), walls, contact law, dt, warm-up and timed steps. ``KIND`` is ``circle`` (one
-sphere per body) or ``clump`` (each ellipse as the inscribed-circle clump of CLUMP_SPHERES spheres of
-docs/theory.md: centres evenly on [−c, c], c = (a² − b²)/a, radii b·√(1 − x²/(a² − b²))).
+Runs inside Debian's own python3 with the caller's OMP_NUM_THREADS (YADE's OpenMP threads); imports neither
+edem nor numpy and reads everything from the scene that validation/bench.py writes: bodies (semi-axes,
+centre, angle, velocity, spin, true 2D mass and moment of inertia), walls, contact law, dt, warm-up and
+timed steps, the clumps' re-settling time and its cache file. ``KIND`` is ``circle`` (one sphere per
+body) or ``clump`` (each ellipse as the inscribed-circle clump of CLUMP_SPHERES spheres of docs/theory.md:
+centres evenly on [−c, c], c = (a² − b²)/a, radii b·√(1 − x²/(a² − b²))).
 
 Contact law: ``ViscElMat`` with absolute kn, ks, cn (YADE combines two materials' values in series), so the
 bodies' kn = 2 k_n, ks = 2 k_t, and cn_i = 2ζ√(2 k_n m_i) gives the core's dashpot 2ζ√(k_n m*) between
@@ -12,15 +13,25 @@ equal masses; the walls' cn is sized so that a body of the mean mass gets 2ζ√
 tan φ = μ everywhere. Every body (sphere or clump) is kept in the plane (blockedDOFs "zXY") and carries the
 true 2D mass and inertia. No Python runs inside the timed loop.
 
-The clumps lie inside the ellipses they stand for, so in the ellipse bed they hardly touch: before the
-warm-up they re-settle for ``scene["resettle"]`` seconds with YADE's numerical damping RESETTLE_DAMPING
-(≈ 0.06 s brings them from 0.3 to 3.6 contacts per body), which is switched off again for the timing.
-The timed steps are measured in process CPU time (the machine may be shared) and in wall time.
+The bodies start at rest. The clumps lie inside the ellipses they stand for, so in the ellipse bed they
+hardly touch: before the warm-up they re-settle (from rest) for ``scene["resettle"]`` seconds (0 in the
+pour, which starts on a loose lattice) with YADE's numerical damping RESETTLE_DAMPING (≈ 0.06 s brings them
+from 0.3 to 3.6 contacts per body), which is switched off again for the timing. The re-settled state (every
+body's and clump member's position, orientation, velocity and spin) is written to
+``scene["resettle_cache"]``, and a later run with the same cache file (the other thread counts) starts from
+it; ``resettle_s`` is the time the re-settling took, outside ``setup_s``. Then, if the scene's bodies move
+(the flow), every body gets the scene's velocity and spin (:func:`set_motion`; for clumps after their
+re-settling, on its positions), and ``moving_*``, ``mean_speed_*``, ``kinetic_j_*`` (:func:`motion`)
+report how much the bodies move at the first and the last timed step.
+
+The timed steps are measured in process CPU time (the machine may be shared) and in wall time, the end
+polled every POLL s (``O.run(n, True)`` waits in steps of 40 ms, too coarse for a short run's wall time).
 Exit status: 0 done, EXIT_NO_YADE if YADE cannot be imported, 1 on any other error.
 """
 
 import json
 import math
+import os
 import resource
 import sys
 import time
@@ -28,6 +39,7 @@ import time
 EXIT_NO_YADE = 3
 CLUMP_SPHERES = 5
 RESETTLE_DAMPING = 0.3
+POLL = 1e-3
 
 
 def clump_spheres(a, b, n=CLUMP_SPHERES):
@@ -40,7 +52,8 @@ def clump_spheres(a, b, n=CLUMP_SPHERES):
 
 
 def build(scene, kind, wrapper, utils, Vector3):
-    """Materials, walls and bodies of the scene in YADE's Omega: (sim, body of each sphere id, wall ids)."""
+    """Materials, walls and bodies of the scene (at rest) in YADE's Omega: (sim, body of each sphere id, wall
+    ids, the id of each body's sphere or clump)."""
     sim = wrapper.Omega()
     sim.reset()
     contact = scene["contact"]
@@ -57,7 +70,7 @@ def build(scene, kind, wrapper, utils, Vector3):
         sense = 1 if (nx if axis == 0 else ny) > 0 else -1
         x, y = wall["point"]
         walls.add(sim.bodies.append(utils.wall((x, y, 0.0), axis=axis, sense=sense, material=wall_mat)))
-    owner = {}
+    owner, handles = {}, []
     for i in range(len(bodies["a"])):
         a, b, mass = bodies["a"][i], bodies["b"][i], bodies["mass"][i]
         x0, y0, angle = bodies["x"][i], bodies["y"][i], bodies["angle"][i]
@@ -78,6 +91,7 @@ def build(scene, kind, wrapper, utils, Vector3):
         body.state.blockedDOFs = "zXY"
         for sid in ids:
             owner[sid] = i
+        handles.append(body.id)
     gx, gy = scene["gravity"]
     sim.engines = [
         wrapper.ForceResetter(),
@@ -88,7 +102,68 @@ def build(scene, kind, wrapper, utils, Vector3):
         wrapper.NewtonIntegrator(damping=0.0, gravity=Vector3(gx, gy, 0.0)),
     ]
     sim.dt = scene["dt"]
-    return sim, owner, walls
+    return sim, owner, walls, handles
+
+
+def set_motion(sim, handles, owner, scene, Vector3):
+    """Every body's velocity and spin as the scene gives them (a clump's members' too, as Clump::moveMembers
+    would set them; the angular momentum too, which YADE's aspherical integrator would use)."""
+    bodies = scene["bodies"]
+    for i, bid in enumerate(handles):
+        vx, vy, omega = bodies["vx"][i], bodies["vy"][i], bodies["omega"][i]
+        state = sim.bodies[bid].state
+        state.vel, state.angVel = Vector3(vx, vy, 0.0), Vector3(0.0, 0.0, omega)
+        state.angMom = Vector3(0.0, 0.0, bodies["inertia"][i] * omega)
+    for sid, i in owner.items():
+        if sid != handles[i]:
+            vx, vy, omega = bodies["vx"][i], bodies["vy"][i], bodies["omega"][i]
+            centre, member = sim.bodies[handles[i]].state.pos, sim.bodies[sid].state
+            dx, dy = member.pos[0] - centre[0], member.pos[1] - centre[1]
+            member.vel = Vector3(vx - omega * dy, vy + omega * dx, 0.0)
+            member.angVel = Vector3(0.0, 0.0, omega)
+
+
+def motion(sim, handles, scene, when):
+    """``moving_WHEN`` (the fraction of bodies faster than ``scene["fast"]``), ``mean_speed_WHEN`` (m/s) and
+    ``kinetic_j_WHEN`` (J, translation and rotation in the plane, the true 2D mass and inertia)."""
+    bodies, moving, speeds, kinetic = scene["bodies"], 0, 0.0, 0.0
+    for i, bid in enumerate(handles):
+        state = sim.bodies[bid].state
+        speed = math.hypot(state.vel[0], state.vel[1])
+        moving += speed > scene["fast"]
+        speeds += speed
+        kinetic += 0.5 * (bodies["mass"][i] * speed * speed + bodies["inertia"][i] * state.angVel[2] ** 2)
+    n = len(handles)
+    return {f"moving_{when}": moving / n, f"mean_speed_{when}": speeds / n, f"kinetic_j_{when}": kinetic}
+
+
+def resettle(sim, steps, cache, Vector3, Quaternion):
+    """Re-settle ``steps`` steps with numerical damping, or load the state a run before left in ``cache``;
+    (seconds the re-settling took, whether it came from the cache)."""
+    if not steps:
+        return 0.0, False
+    if cache and os.path.isfile(cache):
+        with open(cache) as fh:
+            saved = json.load(fh)
+        for body, (pos, axis, angle, vel, spin) in zip(sim.bodies, saved["states"], strict=True):
+            body.state.pos, body.state.vel, body.state.angVel = Vector3(*pos), Vector3(*vel), Vector3(*spin)
+            body.state.ori = Quaternion(Vector3(*axis), angle)
+        return saved["seconds"], True
+    start = time.perf_counter()
+    sim.engines[-1].damping = RESETTLE_DAMPING
+    sim.run(steps, True)
+    sim.engines[-1].damping = 0.0
+    seconds = time.perf_counter() - start
+    if cache:
+        states = []
+        for body in sim.bodies:
+            axis, angle = body.state.ori.toAxisAngle()
+            states.append([list(body.state.pos), list(axis), float(angle), list(body.state.vel),
+                           list(body.state.angVel)])
+        with open(cache + ".tmp", "w") as fh:
+            json.dump({"seconds": seconds, "steps": steps, "states": states}, fh)
+        os.replace(cache + ".tmp", cache)
+    return seconds, False
 
 
 def contacts_per_body(sim, owner, walls, n):
@@ -112,27 +187,34 @@ def main(argv):
     try:
         import yade
         from yade import utils, wrapper
-        from yade.minieigenHP import Vector3
+        from yade.minieigenHP import Quaternion, Vector3
     except Exception as exc:
         print(f"cannot import yade from {yade_py}: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_NO_YADE
-    sim, owner, walls = build(scene, kind, wrapper, utils, Vector3)
+    sim, owner, walls, handles = build(scene, kind, wrapper, utils, Vector3)
     n = len(scene["bodies"]["a"])
-    resettle = round(scene["resettle"] / scene["dt"]) if kind == "clump" else 0
-    if resettle:
-        sim.engines[-1].damping = RESETTLE_DAMPING
-        sim.run(resettle, True)
-        sim.engines[-1].damping = 0.0
+    steps = round(scene["resettle"] / scene["dt"]) if kind == "clump" else 0
+    resettle_s, cached = resettle(sim, steps, scene["resettle_cache"], Vector3, Quaternion)
+    bodies = scene["bodies"]
+    moving = any(v != 0.0 for key in ("vx", "vy", "omega") for v in bodies[key])
+    if moving:  # the flow: the core's velocities and spins, on the re-settled bodies for clumps
+        set_motion(sim, handles, owner, scene, Vector3)
     sim.run(scene["warmup"], True)
-    setup = time.perf_counter() - start
-    t0, c0 = time.perf_counter(), time.process_time()
-    sim.run(scene["steps"], True)
+    setup = time.perf_counter() - start - (0.0 if cached else resettle_s)
+    start_motion = motion(sim, handles, scene, "start")
+    t0, c0, start_iter = time.perf_counter(), time.process_time(), sim.iter
+    sim.run(scene["steps"])
+    while sim.running:
+        time.sleep(POLL)
     timed, cpu = time.perf_counter() - t0, time.process_time() - c0
-    result = {"setup_s": setup, "wall_s": timed, "timed_s": cpu, "steps": scene["steps"], "n": n,
-              "resettle_steps": resettle,
+    assert sim.iter == start_iter + scene["steps"], (sim.iter, start_iter)
+    result = {"setup_s": setup, "wall_s": timed, "cpu_s": cpu, "steps": scene["steps"], "n": n,
+              "resettle_steps": steps, "resettle_s": resettle_s, "resettle_cached": cached,
+              "walls": len(walls), "threads_used": sim.numThreads,
               "contacts_per_body": contacts_per_body(sim, owner, walls, n),
               "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-              "version": f"YADE {yade.config.version}", "spheres": len(owner)}
+              "version": f"YADE {yade.config.version}", "spheres": len(owner), **start_motion,
+              **motion(sim, handles, scene, "end")}
     with open(out_path, "w") as fh:
         json.dump(result, fh)
     return 0

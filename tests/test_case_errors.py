@@ -104,6 +104,7 @@ BAD = {
         "contact.wall_point",
         "must be one of",
     ),
+    "bad impacts": (GOOD.replace("[contact]", 'impacts = "some"\n[contact]'), "impacts", "must be one of"),
     "not TOML": ("duration = = 1", "file", "not valid TOML"),
     "no bodies": (GOOD.split("[[bodies]]")[0], "bodies", "no bodies"),
     "circle with b": (GOOD.replace("a = 0.01", "a = 0.01\nb = 0.02"), "bodies[0].b", "circle"),

@@ -43,3 +43,18 @@ def test_edem_run_default_out_folder(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "out" / "collide_headon" / "edem" / "summary.json").exists()
     assert (tmp_path / "out" / "collide_headon" / "edem" / "energy.csv").exists()
+
+
+@pytest.mark.parametrize(("how", "value"), [("option", "0"), ("option", "two"), ("environment", "-1")])
+def test_bad_thread_count_is_one_line_exit_2(how, value, tmp_path):
+    """``--threads`` or ``EDEM_THREADS`` not a positive integer: exit 2, one line naming it, no output."""
+    import os
+
+    args = [EDEM, "run", str(CASE), "--out", str(tmp_path / "out")] + (["--threads", value] if how == "option"
+                                                                       else [])
+    env = dict(os.environ, EDEM_THREADS=value) if how == "environment" else None
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=600, env=env)
+    print(proc.stderr)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1
+    assert ("EDEM_THREADS" if how == "environment" else "--threads") in proc.stderr and value in proc.stderr
+    assert not (tmp_path / "out").exists()

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from edem import follow, geometry, pencil, shapes
+from edem import fast, follow, geometry, kernels, pencil, shapes
 from edem.case import Body, Case, ContactLaw, Wall, case_from_dict, load_case
 from edem.errors import SimulationBlowUp
 from edem.fast import System, run_fast
@@ -176,6 +176,59 @@ def test_trajectories_match_reference():
         np.testing.assert_allclose(fast.energy[k], ref.energy[k], rtol=1e-9,
                                    atol=1e-12 * np.abs(ref.energy["total"]).max())
     assert len(persistent) > 20
+
+
+def pour300():
+    """300 ellipses on a loose lattice thrown down into a box: 600 steps of many new contacts."""
+    rng = np.random.default_rng(7)
+    table = lattice(21, 300, "ellipse", 0.0, 0.15, 0.0)
+    for row in table:
+        row["vx"], row["vy"] = float(rng.uniform(-0.2, 0.2)), float(rng.uniform(-0.5, 0.0))
+    return case_from_dict({"name": "pour300", "duration": 600 * 2e-5, "dt": 2e-5, "output_interval": 2e-4,
+                           "contact": {"stiffness": 1e6, "restitution": 0.5, "friction": 0.5},
+                           "walls": [{"point": [0.0, 0.0], "normal": [0.0, 1.0]},
+                                     {"point": [0.0, 0.0], "normal": [1.0, 0.0]},
+                                     {"point": [0.15, 0.0], "normal": [-1.0, 0.0]}],
+                           "bodies": body_dicts(table)})
+
+
+def test_episode_log_drained_when_full_loses_nothing(monkeypatch):
+    """The kernels log contact episodes in compiled code and stop only when the log is full: a log of 4 rows
+    (drained many times, grown where one step changes more episodes) gives the same episodes as the
+    default, and ``impacts = "none"`` the same trajectory bit for bit, with no episodes."""
+    case = pour300()
+    full = run_fast(case)
+    drains = []
+    drain = fast.System._drain
+    monkeypatch.setattr(fast, "LOG_ROWS", 4)
+    monkeypatch.setattr(fast.System, "_drain", lambda self: (drains.append(int(self.meta[kernels.M_LOGGED])),
+                                                             drain(self))[1])
+    small = run_fast(case)
+    none = run_fast(dataclasses.replace(case, impacts="none"))
+    print(f"{len(full.impacts)} episodes; the smallest log drained {sum(1 for d in drains if d)} times")
+    assert sum(1 for d in drains if d) > 10
+    assert small.impacts == full.impacts
+    assert none.impacts == [] and none.parameters["impacts_recorded"] == "none"
+    for column in full.trajectory:
+        np.testing.assert_array_equal(none.trajectory[column], full.trajectory[column])
+
+
+def test_trajectories_bit_identical_at_one_and_two_threads():
+    """A 300-body pour (above edem.fast.PARALLEL_BODIES: the parallel loop runs) at 1 and 2 threads: every
+    force is gathered per body in the same order, so positions, velocities, episodes and energies are the
+    same bit for bit."""
+    case = pour300()
+    assert len(case.bodies) >= fast.PARALLEL_BODIES
+    one, two = run_fast(case, threads=1), run_fast(case, threads=2)
+    print(f"threads used: {one.parameters['threads']}, {two.parameters['threads']}; "
+          f"{len(one.impacts)} episodes")
+    assert (one.parameters["threads"], two.parameters["threads"]) == (1, min(2, fast.thread_count()))
+    assert len(one.impacts) > 100
+    for column in one.trajectory:
+        np.testing.assert_array_equal(two.trajectory[column], one.trajectory[column])
+    assert two.impacts == one.impacts
+    for k in one.energy:
+        np.testing.assert_array_equal(two.energy[k], one.energy[k])
 
 
 @pytest.mark.parametrize("cause", ["dt", "infinite"])

@@ -1,29 +1,92 @@
-"""``edem bench``: throughput of the core against YADE and pymunk on the same settled bed.
+"""``edem bench``: throughput of the core against YADE and pymunk on three scenes, at 1 and more threads.
 
-The scene: N polydisperse bodies (the mass-model cases' grains, :mod:`edem_validation.make_mass_cases`: √(ab)
-4–6 mm, quartz, ellipses a/b 1.2–2.5, circles of the same areas) at rest in a box under gravity, the bed
-about 20 grains deep and 0.5 m wide per 1000 bodies. The core pours a tile of TILE bodies from a lattice
-and lets it settle once (cached in out/bench_states/); the bed of N bodies is N/TILE copies side by side
-(plus a smaller tile for the rest), so every N has nearly the same contacts per body. Every engine starts from
-that bed at rest and runs WARMUP untimed steps, then the timed steps, with the same dt (the core's
-T_c/50 for the ellipses), contact stiffness, restitution and friction; each engine and N in its own
-process with one thread (OMP_NUM_THREADS = NUMBA_NUM_THREADS = 1).
+The grains: N polydisperse bodies (the mass-model cases' grains, :mod:`edem_validation.make_mass_cases`:
+√(ab) 4–6 mm, quartz, ellipses a/b 1.2–2.5, circles of the same areas) in a box 0.5 m wide per 1000 bodies
+under gravity. The core pours a tile of TILE bodies from a loose lattice (rows with 0.2 mm gaps, at rest)
+and lets it settle once (SETTLE s, cached in out/bench_states/); N bodies are N/TILE copies of the tile side
+by side (plus a smaller tile for the rest; in the flow with gaps), so every N has nearly the same contacts
+per body. The scenes
+(:data:`SCENES`, ``--scenes``):
 
-Engines: ``edem-ellipse``, ``edem-circle`` (the core's kernels, :class:`edem.fast.System`), ``yade-circle``,
-``yade-clump`` (5-sphere clumps of the ellipses, reference/yade_bench_worker.py in Debian's python3),
-``pymunk-circle``, ``pymunk-32gon`` (:func:`edem_reference.pymunk_engine.build`, with pymunk's own product
-rule for restitution and friction instead of the per-contact Python callback, and pymunk's default 10 solver
-iterations). pymunk has no stiffness: its contacts are impulses.
+- ``bed``: the settled bed (about 20 grains deep) at rest in the box (floor and two side walls).
+- ``pour``: the same bodies on the tiles' loose lattice, at rest, falling into the same box. The bottom row
+  reaches the floor after ≈ 6 ms, then a compaction front climbs the lattice; the POUR_STEPS timed steps
+  (77 ms) end with ≈ 0.3 contacts per body for the ellipses and ≈ 1.4 for the circles (N a multiple of
+  TILE), the upper rows still falling (the circles' pour is nearly at rest after ≈ 0.11 s, the ellipses'
+  later: far beyond a bench's budget).
+- ``flow``: the collapse (a dam break) under way. Each tile of the settled bed, its right wall removed (the
+  floor and the left wall kept), collapses in the core for FLOW_LEAD = 0.15 s (``System.advance``, cached in
+  out/bench_states/ like the tiles, with the velocities and spins), and every engine starts from that state,
+  velocities and spins included, on the same floor (an infinite line in the core and YADE, a box 1000 × the
+  scene's extent long in pymunk, so no grain leaves it) and the left wall. At N = 1000 the timed steps start
+  (after the warm-up) with 21 % of the ellipses (30 % of the circles) faster than 5 cm/s and 33 % (52 %)
+  faster than 1 cm/s, mean speed 0.09 m/s (0.13 m/s), the fastest ≈ 1.1 m/s (1.3 m/s), 740 × (1900 ×) the
+  bed's kinetic energy, the toe 6 cm (9 cm) past the removed wall, and end the same (20 %, 29 %). A smaller
+  N is one narrower tile, of which more collapses (N = 500: 41 % of the ellipses, 65 % of the circles;
+  N = 150: 78 %, 95 %). A longer lead moves hardly more of a 1000-body tile (17–26 % of the ellipses from
+  0.02 s to 0.3 s): what moves is the wedge that slumps off the bed's right face (the bed is 0.2 m deep and
+  0.5 m wide), the rest stays at rest. For N > TILE the scene is N/TILE copies of the pre-flowed tile (plus
+  the smaller tile for the rest), each FLOW_GAP = 0.1 m from the rightmost grain of the one before: a row of
+  equal dam breaks, the same flow per body for every N. The first tile keeps the left wall; the others'
+  left faces, held by that wall in the pre-flow, are free from the warm-up on and start to collapse
+  leftwards too (≈ 1 mm in the timed steps); a toe (its front at ≈ 1 m/s) and the next face do not meet
+  within ≈ 0.07 s of timing (9000 steps). Pre-flowing the composed bed as a whole instead would move its
+  right end only (the moving fraction ∝ 1/N) at N/TILE times the cost, and pre-flowing the tiles side by
+  side would need walls between them (the walls are infinite lines). The pre-flow runs once per shape and
+  tile size: ≈ 5 s for a 1000-body tile of ellipses, 2 s of circles (1 thread; 19400 and 16000 steps of
+  the tile's own dt), the same for every N ≥ TILE (N = 16000 and 64000 copy that tile), after the tile's
+  settling (which the bed needs anyway).
 
-YADE's clumps lie inside the ellipses they stand for: they first re-settle for RESETTLE s with YADE's
-numerical damping (part of their set-up time, reference/yade_bench_worker.py).
+Every engine starts from the scene (at rest, but in the flow) and runs WARMUP untimed steps, then the timed
+steps, with the same dt (the core's T_c/50 for the ellipses, 7.7 µs), contact stiffness, restitution and
+friction; each (scene, engine, N, threads) in its own process with OMP_NUM_THREADS = NUMBA_NUM_THREADS =
+EDEM_THREADS = the thread count (``--threads``, default 1 and all cores; pymunk is single-threaded and runs
+at 1 thread only). Figures at more than 1 thread need idle cores: with another process on a core, threads
+that wait for each other at every step (YADE's OpenMP threads spin at their barriers by default) ran here
+up to 130 × slower than at 1 thread; the report gives the load average before the first worker.
 
-Reported per engine and N: body-steps per second in the timed steps (measured in the worker's CPU time,
-since the machine may be shared; the wall time is in the JSON too), set-up time (from the worker's
-start to the first timed step: imports, building, compiled code, warm-up), peak memory (the worker's
-``ru_maxrss``), contacts per body ((2 body–body + body–wall)/N at the end), the ratio of the core's
-ellipses to the engine at the same N, and per engine the cost exponent α of time per step ∝ N^α
-(least squares over its sizes). Written to ``OUT/bench.json``, ``bench.md`` and ``bench.png``.
+Engines: ``edem-ellipse``, ``edem-circle`` (the core), ``yade-circle``, ``yade-clump`` (5-sphere clumps of
+the ellipses, reference/yade_bench_worker.py in Debian's python3), ``pymunk-circle``, ``pymunk-32gon``
+(:func:`edem_reference.pymunk_engine.build`, with pymunk's own product rule for restitution and friction
+instead of the per-contact Python callback, and pymunk's default 10 solver iterations). pymunk has no
+stiffness: its contacts are impulses.
+
+The core is timed on the path users run, :func:`edem.fast.run_fast` (what ``edem run`` calls), whole: from
+its call to its return, on the scene's case after the warm-up (the state a run_fast of WARMUP steps left,
+whose run also loads the compiled code; the tangential springs start afresh, as in every engine's start),
+with ``output_interval`` = the run / RECORDS (the trajectory written RECORDS times besides the start),
+every contact episode recorded and the energy checks every 64 steps. The same start is then timed in
+:meth:`edem.fast.System.advance` (the kernels alone, nothing recorded): ``body_steps_per_s`` is
+run_fast's (the figure compared with the other engines), ``advance_body_steps_per_s`` the kernels',
+``run_over_advance`` the ratio of their times. YADE and pymunk: their own loop over the timed steps.
+YADE's clumps lie inside the ellipses they stand for: in the bed and the flow they first re-settle, at rest,
+for RESETTLE s with YADE's numerical damping, once per N and scene (the re-settled state is cached in
+out/bench_states/ for the other thread counts; its time is ``resettle_s``, not in the set-up); in the pour
+they start on the lattice like every engine. The flow's clumps re-settle from the pre-flowed positions on
+the floor and the left wall and then get the core's velocities and spins: they end up a few mm from the
+core's grains (N = 500: median 3 mm, a tenth of the moving ones more than 9 mm: the wedge slumps on under the
+damping), with as many contacts as the ellipses (2.9 per body at the end) and nearly the same flow (41 % of
+the bodies faster than 5 cm/s at the start, 40 % at the end, the mean speed from 0.172 to 0.162 m/s; the
+core's ellipses 41 %, 39 %, 0.174 to 0.179 m/s; presumably the core's velocities fit the shifted clumps
+less well). Without the re-settling they would start with 0.37 contacts per body and fall into the gaps
+between them (89 % of them faster than 5 cm/s at the end, 7.9 ms of free fall being 7.7 cm/s).
+
+Reported per scene, engine, N and thread count: body-steps per second in the timed steps (measured in the
+worker's CPU time at 1 thread, since the machine may be shared, and in wall time at more threads, whose
+CPU time adds the threads up; both are in the JSON), the speed-up over the same engine at 1 thread (the
+ratio of those figures), set-up time (from the worker's start to the first timed step: imports, building,
+compiled code, warm-up), peak memory (the worker's ``ru_maxrss``; the core's covers both timed runs),
+contacts per body ((2 body–body + body–wall)/N at the end), how much the bodies move in the engine at the
+first and the last timed step (``moving_start``, ``moving_end``: the fraction faster than FAST = 5 cm/s;
+``mean_speed_*`` m/s; ``kinetic_j_*`` J, in the JSON), the ratio of the core's ellipses to the engine at
+the same N and thread count, and per scene and engine the cost exponent α of time per step ∝ N^α at 1
+thread (least squares over its sizes). The targets (:data:`TARGETS` and below, :func:`summarise`, of the
+core's ellipses, each scene): ≥ 2 × YADE circles at N = 4000 and 16000 in the pour and the flow, ≥ 8 ×
+YADE clumps and ≥ 15 × pymunk 32-gons at N = 1000–16000, ≥ 1/4 × core circles at every N (these at 1
+thread); at 2 threads ≥ 1.7 × 1 thread at N = 16000; α ≤ 1.05; peak memory < 500 MB at N = 64000 (the most
+of its thread counts); and in the pour run_fast ≤ 1.25 × System.advance at every N and thread count. With
+``--sizes`` each is judged at every N run; one whose size or thread count was not run is left out. Written
+to ``OUT/bench.json``, ``bench.md`` and ``bench.png``.
 """
 
 from __future__ import annotations
@@ -38,8 +101,10 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from glob import glob
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -58,13 +123,58 @@ ENGINES = {  # name: (scene shape, worker)
     "pymunk-circle": ("circle", "pymunk"),
     "pymunk-32gon": ("ellipse", "pymunk"),
 }
+SINGLE_THREADED = ("pymunk",)
+"""Workers that run at 1 thread only."""
 SIZES = (1000, 4000, 16000)
 CORE_SIZES = SIZES + (64000,)
 QUICK_SIZES = (1000, 4000)
 STEPS = 1000
+POUR_STEPS = 10000
+"""The pour's timed steps (≈ 77 ms): the lattice's bottom row lands after ≈ 800 steps, and by 10000 steps
+the compaction front has climbed far enough for ≈ 0.3 contacts per ellipse (≈ 1.4 per circle)."""
+
+
+FLOW_LEAD = 0.15
+"""Simulated time (s) the core runs each settled tile without its right wall before the flow's timed run:
+every engine starts from the state it leaves (positions, angles, velocities and spins)."""
+FLOW_GAP = 0.1
+"""Gap (m) in the flow between a pre-flowed tile's rightmost grain and the next tile's left face: its toe
+(the front at ≈ 1 m/s after FLOW_LEAD) and that face do not meet within ≈ 0.07 s (9000 steps) of timing."""
+FAST = 0.05
+"""Speed (m/s) above which a grain counts as moving in the results (``moving_start``, ``moving_end``)."""
+
+
+class Scene(NamedTuple):
+    settled: bool
+    """The settled bed's bodies (else the loose lattice it is poured from)."""
+    right_wall: bool
+    steps: int
+    """Timed steps (``--steps`` overrides)."""
+    text: str
+    lead: float = 0.0
+    """Simulated seconds each tile flows in the core (without the right wall) before every engine starts."""
+
+    @property
+    def resettle(self) -> float:
+        """Seconds YADE's clumps re-settle (at rest, damped) before the warm-up: RESETTLE in the bed and the
+        flow (the flow's clumps then get the core's velocities back), 0 in the pour."""
+        return RESETTLE if self.settled else 0.0
+
+
+SCENES = {
+    "bed": Scene(True, True, STEPS, "the settled bed at rest in its box (floor, two side walls)"),
+    "pour": Scene(False, True, POUR_STEPS, "the bed's bodies at rest on the loose lattice they were poured "
+                  "from, falling into the box"),
+    "flow": Scene(True, False, STEPS, f"the settled bed's tiles {FLOW_LEAD} s into their collapse without "
+                  f"the right wall (dam break, the core's state with its velocities), {FLOW_GAP} m apart, on "
+                  "the floor, the left wall kept", FLOW_LEAD),
+}
 WARMUP = 20
+RECORDS = 10
+"""Trajectory samples of the core's timed run_fast (besides the one at its start)."""
 RESETTLE = 0.06
-"""Simulated time (s) YADE's clumps re-settle (damped) before the warm-up: they lie inside the ellipses."""
+"""Simulated time (s) YADE's clumps re-settle (damped) before the warm-up, in the settled scenes: they lie
+inside the ellipses."""
 TILE = 1000
 TILE_WIDTH = 0.5
 """Box width (m) per TILE bodies: a bed about 20 grains deep."""
@@ -81,57 +191,71 @@ SETTLE_CHUNK = 1000
 KNOWN = ("bench.json", "bench.md", "bench.png")
 """What ``edem bench`` writes into its output folder (besides the manifest)."""
 EXIT_MISSING = 3
-TARGETS = (  # (description, engine the core's ellipses are compared with, sizes, least ratio)
-    ("core ellipses ≥ YADE circles", "yade-circle", (4000, 16000), 1.0),
-    ("core ellipses ≥ 8 × YADE 5-sphere clumps", "yade-clump", SIZES, 8.0),
-    ("core ellipses ≥ 15 × pymunk 32-gons", "pymunk-32gon", SIZES, 15.0),
-    ("core ellipses ≥ 1/4 × core circles", "edem-circle", CORE_SIZES, 0.25),
+TARGETS = (  # (description, engine the core's ellipses are compared with, scenes, sizes, least ratio)
+    ("core ellipses ≥ 2 × YADE circles", "yade-circle", ("pour", "flow"), (4000, 16000), 2.0),
+    ("core ellipses ≥ 8 × YADE 5-sphere clumps", "yade-clump", tuple(SCENES), SIZES, 8.0),
+    ("core ellipses ≥ 15 × pymunk 32-gons", "pymunk-32gon", tuple(SCENES), SIZES, 15.0),
+    ("core ellipses ≥ 1/4 × core circles", "edem-circle", tuple(SCENES), CORE_SIZES, 0.25),
 )
+"""Compared at 1 thread."""
+SPEEDUP = (2, (16000,), 1.7)
+"""(threads, sizes, least speed-up over 1 thread) of the core's ellipses, each scene."""
+ALPHA = 1.05
+MEMORY = (64000, 500.0)
+"""(least N, most peak MB) of the core's ellipses."""
+RUN_OVER_ADVANCE = ("pour", 1.25)
+"""(scene, most run_fast time ÷ System.advance time) of the core's ellipses, at every N and thread count."""
 
 
 # ----------------------------------------------------------------------------------------------------------
-# The scene
+# The scenes
 
 def _walls(width: float) -> list[dict]:
+    """The box: floor, left wall, right wall."""
     return [{"point": [0.0, 0.0], "normal": [0.0, 1.0]}, {"point": [0.0, 0.0], "normal": [1.0, 0.0]},
             {"point": [width, 0.0], "normal": [-1.0, 0.0]}]
 
 
-def _case(shape_rows: list[dict], width: float, duration: float = SETTLE, check: bool = True):
-    """A case of the bed: through the loader (``check``) or built directly (a composed bed's tiles touch)."""
+def _case(shape_rows: list[dict], walls: list[dict], duration: float = SETTLE, check: bool = True):
+    """A case of the rows (velocities and spins too, if they have them): through the loader (``check``) or
+    built directly (a composed bed's tiles touch)."""
     from edem.case import Body, Case, ContactLaw, Wall, case_from_dict
     from edem.shapes import Shape
     from edem_validation.make_mass_cases import body_dicts
 
     if check:
         return case_from_dict({"name": "bench", "duration": duration, "contact": dict(CONTACT),
-                               "walls": _walls(width), "bodies": body_dicts(shape_rows)})
+                               "walls": walls, "bodies": body_dicts(shape_rows)})
     bodies = tuple(Body(Shape(r["shape"], r["a"], r["a"] if r["b"] == "" else r["b"]), r["density"],
-                        (r["x"], r["y"]), math.radians(r["angle"])) for r in shape_rows)
-    walls = tuple(Wall(tuple(w["point"]), tuple(w["normal"])) for w in _walls(width))
+                        (r["x"], r["y"]), math.radians(r["angle"]), (r.get("vx", 0.0), r.get("vy", 0.0)),
+                        r.get("spin", 0.0)) for r in shape_rows)
     law = ContactLaw(CONTACT["stiffness"], CONTACT["restitution"], CONTACT["friction"],
                      CONTACT["tangential_stiffness_ratio"])
-    return Case(name="bench", description="", duration=duration, contact=law, bodies=bodies, walls=walls)
+    return Case(name="bench", description="", duration=duration, contact=law, bodies=bodies,
+                walls=tuple(Wall(tuple(w["point"]), tuple(w["normal"])) for w in walls))
 
 
-def _tile(n: int, shape: str, cache: Path) -> list[dict]:
-    """``n`` bodies poured into a box TILE_WIDTH·n/TILE wide and settled for SETTLE s with the core."""
+def _tile(n: int, shape: str, cache: Path, settled: bool = True) -> list[dict]:
+    """``n`` bodies on a lattice in a box TILE_WIDTH·n/TILE wide, poured in and settled for SETTLE s with
+    the core (else as on the lattice)."""
     from edem_validation.make_mass_cases import lattice
 
     width = TILE_WIDTH * n / TILE
     rows = lattice(21, n, shape, 0.0, width, 0.0)
+    if not settled:
+        return rows
     key = hashlib.sha256(json.dumps([rows, CONTACT, SETTLE, width]).encode()).hexdigest()[:16]
     path = cache / f"tile_{shape}_{n}_{key}.json"
     if path.is_file():
         return json.loads(path.read_text())
-    from edem.fast import System
+    from edem.fast import System, thread_count
     from edem.state import State
     from edem.timestep import default_dt
 
-    case = _case(rows, width)
+    case = _case(rows, _walls(width))
     dt = default_dt(case)
     state = State.from_case(case)
-    system = System(case, state, dt)
+    system = System(case, state, dt, threads=thread_count())
     system.forces()
     total = math.ceil(SETTLE / dt)
     for done in range(0, total, SETTLE_CHUNK):  # back in Python now and then: Ctrl-C stops it
@@ -143,33 +267,107 @@ def _tile(n: int, shape: str, cache: Path) -> list[dict]:
     return rows
 
 
-def scene(n: int, shape: str, cache: Path) -> tuple[list[dict], float]:
-    """The settled bed of ``n`` bodies (rows as in a bodies CSV) and its box width."""
+def _flowing_tile(n: int, shape: str, cache: Path, lead: float = FLOW_LEAD) -> list[dict]:
+    """The settled tile of ``n`` bodies after ``lead`` s of collapse in the core without its right wall (the
+    floor and the left wall kept), with the velocities and spins: cached in ``cache`` like the tiles."""
+    rows = _tile(n, shape, cache)
+    width = TILE_WIDTH * n / TILE
+    walls = _walls(width)[:2]
+    key = hashlib.sha256(json.dumps([rows, CONTACT, walls, lead]).encode()).hexdigest()[:16]
+    path = cache / f"flow_{shape}_{n}_{key}.json"
+    if path.is_file():
+        return json.loads(path.read_text())["rows"]
+    from edem.fast import System, thread_count
+    from edem.state import State
+    from edem.timestep import default_dt
+
+    case = _case(rows, walls, duration=lead, check=False)  # settled: the bodies touch
+    dt = default_dt(case)
+    state = State.from_case(case)
+    start, threads = time.perf_counter(), thread_count()
+    system = System(case, state, dt, threads=threads)
+    system.forces()
+    total = math.ceil(lead / dt)
+    for done in range(0, total, SETTLE_CHUNK):  # back in Python now and then: Ctrl-C stops it
+        system.advance(min(SETTLE_CHUNK, total - done))
+    seconds = time.perf_counter() - start
+    rows = [dict(row, x=float(x), y=float(y), angle=math.degrees(float(angle)), vx=float(vx), vy=float(vy),
+                 spin=float(spin)) for row, (x, y), angle, (vx, vy), spin
+            in zip(rows, state.pos, state.angle, state.vel, state.omega, strict=True)]
+    print(f"pre-flowed a tile of {n} {shape}s for {lead} s ({total} steps) in {seconds:.1f} s, "
+          f"{_thread_text(threads)}: {motion(state.vel, state.omega, state.mass, state.inertia)}", flush=True)
+    cache.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"lead": lead, "steps": total, "dt": dt, "seconds": seconds,
+                                "threads": threads, "rows": rows}))
+    return rows
+
+
+def motion(vel, omega, mass, inertia) -> dict:
+    """How much the bodies move: the fraction faster than FAST, the mean speed (m/s), the kinetic energy
+    (J, translation and rotation)."""
+    vel, omega, mass, inertia = (np.asarray(v, dtype=float) for v in (vel, omega, mass, inertia))
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    return {"moving": float(np.mean(speed > FAST)), "mean_speed": float(speed.mean()),
+            "kinetic_j": float(0.5 * np.sum(mass * speed**2 + inertia * omega**2))}
+
+
+def scene(n: int, shape: str, cache: Path, settled: bool = True,
+          lead: float = 0.0) -> tuple[list[dict], float]:
+    """The ``n`` bodies (rows as in a bodies CSV) of the settled bed (else of its lattice; with ``lead``, of
+    its tiles that long into their collapse, FLOW_GAP apart), and the box's width (with ``lead``, the
+    rightmost grain's edge)."""
     sizes = [TILE] * (n // TILE) + ([n % TILE] if n % TILE else [])
-    rows, x0 = [], 0.0
+    rows, x0, right = [], 0.0, 0.0
     for size in sizes:
-        for row in _tile(size, shape, cache):
+        tile = _flowing_tile(size, shape, cache, lead) if lead else _tile(size, shape, cache, settled)
+        for row in tile:
             rows.append(dict(row, x=row["x"] + x0))
-        x0 += TILE_WIDTH * size / TILE
-    return rows, x0
+        if lead:
+            right = x0 + max(row["x"] + row["a"] for row in tile)
+            x0 = right + FLOW_GAP
+        else:
+            x0 += TILE_WIDTH * size / TILE
+    return rows, right if lead else x0
 
 
-def write_scene(path: Path, n: int, shape: str, dt: float, steps: int, cache: Path) -> None:
-    """The scene file every worker reads: bodies with their true 2D masses, walls, contact law, dt."""
+def write_scene(path: Path, name: str, n: int, shape: str, dt: float, steps: int, cache: Path) -> None:
+    """The file every worker reads: bodies with their true 2D masses and their velocities and spins (nonzero
+    in the flow only), the walls of scene ``name``, the file of YADE's clumps' re-settled state (in
+    ``cache``, named by all that decides it, the bodies' state included), contact law, dt, FAST."""
     from edem.restitution import damping_ratio
 
-    rows, width = scene(n, shape, cache)
-    case = _case(rows, width, check=False)
+    spec = SCENES[name]
+    rows, width = scene(n, shape, cache, spec.settled, spec.lead)
+    box = _walls(width)
+    walls = box if spec.right_wall else box[:2]
+    case = _case(rows, walls, check=False)
     bodies = {"shape": shape, "a": [b.shape.a for b in case.bodies], "b": [b.shape.b for b in case.bodies],
               "x": [b.position[0] for b in case.bodies], "y": [b.position[1] for b in case.bodies],
-              "angle": [b.angle for b in case.bodies], "mass": [b.mass for b in case.bodies],
-              "inertia": [b.inertia for b in case.bodies], "density": case.bodies[0].density}
+              "angle": [b.angle for b in case.bodies], "vx": [b.velocity[0] for b in case.bodies],
+              "vy": [b.velocity[1] for b in case.bodies], "omega": [b.spin for b in case.bodies],
+              "mass": [b.mass for b in case.bodies], "inertia": [b.inertia for b in case.bodies],
+              "density": case.bodies[0].density}
     contact = {"kn": CONTACT["stiffness"], "ks": CONTACT["stiffness"] * CONTACT["tangential_stiffness_ratio"],
                "zeta": damping_ratio(CONTACT["restitution"]), "friction": CONTACT["friction"],
                "restitution": CONTACT["restitution"]}
-    path.write_text(json.dumps({"n": n, "width": width, "bodies": bodies, "walls": _walls(width),
-                                "contact": contact, "gravity": [0.0, -9.81], "dt": dt, "steps": steps,
-                                "warmup": WARMUP, "resettle": RESETTLE}))
+    gravity, resettle = [0.0, -9.81], spec.resettle
+    key = hashlib.sha256(json.dumps([bodies, box, contact, gravity, dt, resettle]).encode()
+                         + YADE_WORKER.read_bytes()).hexdigest()[:16]
+    resettled = str(cache / f"resettled_{shape}_{n}_{key}.json") if resettle else None
+    path.write_text(json.dumps({"scene": name, "n": n, "width": width, "bodies": bodies, "walls": walls,
+                                "contact": contact, "gravity": gravity,
+                                "dt": dt, "steps": steps, "warmup": WARMUP, "resettle": resettle,
+                                "fast": FAST, "resettle_cache": resettled}))
+
+
+def _scene_case(spec: dict):
+    """The case of a scene file (its bodies with their velocities and spins, its walls), as the core's and
+    pymunk's workers run it."""
+    keys = ("a", "b", "x", "y", "angle", "vx", "vy", "omega")
+    rows = [{"shape": spec["bodies"]["shape"], "a": a, "b": b, "density": spec["bodies"]["density"], "x": x,
+             "y": y, "angle": math.degrees(t), "vx": u, "vy": v, "spin": w} for a, b, x, y, t, u, v, w in
+            zip(*(spec["bodies"][k] for k in keys), strict=True)]
+    return _case(rows, spec["walls"], check=False)
 
 
 def bench_dt() -> float:
@@ -178,40 +376,56 @@ def bench_dt() -> float:
     from edem.timestep import default_dt
     from edem_validation.make_mass_cases import lattice
 
-    return min(default_dt(_case(lattice(21, TILE, shape, 0.0, TILE_WIDTH, 0.0), TILE_WIDTH, check=False))
-               for shape in ("ellipse", "circle"))
+    return min(default_dt(_case(lattice(21, TILE, shape, 0.0, TILE_WIDTH, 0.0), _walls(TILE_WIDTH),
+                                check=False)) for shape in ("ellipse", "circle"))
 
 
 # ----------------------------------------------------------------------------------------------------------
 # Workers (each in its own process)
 
+def _timed(call, *args) -> tuple[float, float, object]:
+    """(wall s, CPU s, result) of ``call(*args)``."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    result = call(*args)
+    return time.perf_counter() - t0, time.process_time() - c0, result
+
+
 def _edem_worker(scene_path: Path) -> dict:
     start = time.perf_counter()
     from edem import __version__
-    from edem.fast import System
+    from edem.fast import System, run_fast, thread_count
     from edem.state import State
 
     spec = json.loads(scene_path.read_text())
-    rows = [{"shape": spec["bodies"]["shape"], "a": a, "b": b, "density": spec["bodies"]["density"], "x": x,
-             "y": y, "angle": math.degrees(t)} for a, b, x, y, t in
-            zip(*(spec["bodies"][k] for k in ("a", "b", "x", "y", "angle")), strict=True)]
-    case = _case(rows, spec["width"], check=False)
-    state = State.from_case(case)
-    system = System(case, state, spec["dt"])
-    system.forces()
-    system.advance(spec["warmup"])
+    dt, steps = spec["dt"], spec["steps"]
+    warmup = spec["warmup"] * dt
+    case = replace(_scene_case(spec), dt=dt, duration=warmup, output_interval=warmup)
+    warm = run_fast(case).final  # the warm-up, which loads the compiled code of the whole run
+    case = replace(case, duration=steps * dt, output_interval=steps * dt / RECORDS, bodies=tuple(
+        replace(b, position=(f["x"], f["y"]), angle=f["angle"], velocity=(f["vx"], f["vy"]), spin=f["omega"])
+        for b, f in zip(case.bodies, warm, strict=True)))
     setup = time.perf_counter() - start
-    before = system.settled
-    t0, c0 = time.perf_counter(), time.process_time()
-    system.advance(spec["steps"])
-    timed, cpu = time.perf_counter() - t0, time.process_time() - c0
-    body, wall = system.contacts()
-    followed, seeded = (now - then for now, then in zip(system.settled, before, strict=True))
-    return {"setup_s": setup, "wall_s": timed, "timed_s": cpu,
-            "contacts_per_body": (2 * body + wall) / state.n,
-            "version": f"edem {__version__} (kernels)", "neighbour_builds": system.builds,
-            "followed_per_body_step": followed / (state.n * spec["steps"]),
-            "seed_tests_per_body_step": seeded / (state.n * spec["steps"])}
+    wall, cpu, run = _timed(run_fast, case)
+    mass, inertia = [b.mass for b in case.bodies], [b.inertia for b in case.bodies]
+    moved = {f"{k}_{when}": v for when, final in (("start", warm), ("end", run.final)) for k, v in motion(
+        [(f["vx"], f["vy"]) for f in final], [f["omega"] for f in final], mass, inertia).items()}
+    result = moved | {"setup_s": setup, "wall_s": wall, "cpu_s": cpu, "episodes": len(run.impacts),
+              "kinetic_energy_j": float(run.energy["kinetic"][-1]), "walls": len(case.walls),
+              "samples": len(np.unique(run.trajectory["t"])), "threads_used": run.parameters["threads"],
+              "version": f"edem {__version__} (run_fast)"}
+    assert run.steps == steps, (run.steps, steps)
+    del run  # the peak memory is run_fast's or the kernels' alone, not the two together
+    state = State.from_case(case)
+    system = System(case, state, dt, threads=thread_count())
+    system.forces()
+    advance_wall, advance_cpu, _ = _timed(system.advance, steps)
+    body, wall_contacts = system.contacts()
+    followed, seeded = system.settled
+    return result | {"advance_wall_s": advance_wall, "advance_cpu_s": advance_cpu,
+                     "contacts_per_body": (2 * body + wall_contacts) / state.n,
+                     "neighbour_builds": system.builds,
+                     "followed_per_body_step": followed / (state.n * steps),
+                     "seed_tests_per_body_step": seeded / (state.n * steps)}
 
 
 def _pymunk_worker(scene_path: Path, polygon: int) -> dict:
@@ -223,10 +437,7 @@ def _pymunk_worker(scene_path: Path, polygon: int) -> dict:
     from edem_reference.pymunk_engine import build
 
     spec = json.loads(scene_path.read_text())
-    rows = [{"shape": spec["bodies"]["shape"], "a": a, "b": b, "density": spec["bodies"]["density"], "x": x,
-             "y": y, "angle": math.degrees(t)} for a, b, x, y, t in
-            zip(*(spec["bodies"][k] for k in ("a", "b", "x", "y", "angle")), strict=True)]
-    model = build(_case(rows, spec["width"], check=False), resolution=polygon, iterations=PYMUNK_ITERATIONS)
+    model = build(_scene_case(spec), resolution=polygon, iterations=PYMUNK_ITERATIONS)
     model.space.on_collision(pre_solve=pymunk.empty_callback)  # no Python in the loop: shapes' own values,
     for shape in model.owner:  # which pymunk multiplies: √e·√e = e, √μ·√μ = μ on every contact
         shape.elasticity = math.sqrt(spec["contact"]["restitution"])
@@ -235,10 +446,19 @@ def _pymunk_worker(scene_path: Path, polygon: int) -> dict:
     for _ in range(spec["warmup"]):
         model.space.step(dt)
     setup = time.perf_counter() - start
-    t0, c0 = time.perf_counter(), time.process_time()
-    for _ in range(spec["steps"]):
-        model.space.step(dt)
-    timed, cpu = time.perf_counter() - t0, time.process_time() - c0
+
+    def run(steps):
+        for _ in range(steps):
+            model.space.step(dt)
+
+    def moved(when):
+        return {f"{k}_{when}": v for k, v in motion([tuple(b.velocity) for b in model.bodies],
+                                                    [b.angular_velocity for b in model.bodies],
+                                                    [b.mass for b in model.bodies],
+                                                    [b.moment for b in model.bodies]).items()}
+
+    start_motion = moved("start")
+    wall, cpu, _ = _timed(run, spec["steps"])
     touching = [0]
 
     def count(arbiter):
@@ -246,10 +466,11 @@ def _pymunk_worker(scene_path: Path, polygon: int) -> dict:
 
     for body in model.bodies:
         body.each_arbiter(count)
-    return {"setup_s": setup, "wall_s": timed, "timed_s": cpu,
-            "contacts_per_body": touching[0] / len(model.bodies),
-            "version": f"pymunk {pymunk.version} (Chipmunk {pymunk.chipmunk_version})",
-            "iterations": model.space.iterations}
+    return start_motion | moved("end") | {
+        "setup_s": setup, "wall_s": wall, "cpu_s": cpu, "contacts_per_body": touching[0] / len(model.bodies),
+        "walls": sum(kind == "wall" for kind, _ in model.owner.values()), "threads_used": 1,
+        "version": f"pymunk {pymunk.version} (Chipmunk {pymunk.chipmunk_version})",
+        "iterations": model.space.iterations}
 
 
 def worker(argv: list[str]) -> int:
@@ -269,12 +490,13 @@ def _yade_python() -> str | None:
     return found[0] if found and Path("/usr/bin/python3").is_file() else None
 
 
-def run_worker(engine: str, scene_path: Path, workdir: Path) -> dict:
-    """Run one engine on one scene in a child process; its result, or status "missing" / "failed"."""
+def run_worker(engine: str, scene_path: Path, workdir: Path, threads: int = 1) -> dict:
+    """Run one engine on one scene with ``threads`` threads in a child process; its result, or status
+    "missing" / "failed"."""
     shape, kind = ENGINES[engine]
     out = workdir / f"{engine}.json"
-    env = dict(os.environ, OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
-               MKL_NUM_THREADS="1")
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), NUMBA_NUM_THREADS=str(threads),
+               EDEM_THREADS=str(threads), OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
     if kind == "yade":
         yade_py = _yade_python()
         if yade_py is None:
@@ -299,29 +521,48 @@ def run_worker(engine: str, scene_path: Path, workdir: Path) -> dict:
     return result
 
 
+def measure(result: dict, n: int, threads: int) -> None:
+    """Body-steps per second of an ok result: from its CPU time at 1 thread, its wall time at more (CPU time
+    adds the threads up); for the core also the kernels' alone and the ratio of the times."""
+    clock = "cpu_s" if threads == 1 else "wall_s"
+    result.update(clock=clock, timed_s=result[clock], body_steps_per_s=n * result["steps"] / result[clock])
+    if "advance_" + clock in result:
+        advance = result["advance_" + clock]
+        result.update(advance_body_steps_per_s=n * result["steps"] / advance,
+                      run_over_advance=result[clock] / advance)
+
+
 # ----------------------------------------------------------------------------------------------------------
 # The command
 
+def _integers(option: str, text: str, least: int) -> list[int]:
+    try:
+        values = sorted({int(s) for s in text.split(",") if s.strip()})
+    except ValueError:
+        values = []
+    if not values or min(values) < least:
+        raise EdemError(f"--{option}: takes comma-separated integers >= {least}, got {text!r}")
+    return values
+
+
+def _names(option: str, text: str | None, known) -> list[str]:
+    if not text:
+        return list(known)
+    names = [e.strip() for e in text.split(",") if e.strip()]
+    unknown = [e for e in names if e not in known]
+    if unknown or not names:
+        raise EdemError(f"--{option}: unknown {option} {unknown} (known: {', '.join(known)})")
+    return list(dict.fromkeys(names))
+
+
 def _sizes(args) -> list[int]:
     if args.sizes:
-        try:
-            sizes = sorted({int(s) for s in args.sizes.split(",") if s.strip()})
-        except ValueError:
-            sizes = []
-        if not sizes or min(sizes) < 2:
-            raise EdemError(f"--sizes: takes comma-separated integers >= 2, got {args.sizes!r}")
-        return sizes
+        return _integers("sizes", args.sizes, 2)
     return list(QUICK_SIZES if args.quick else CORE_SIZES)
 
 
-def _engines(args) -> list[str]:
-    if not args.engines:
-        return list(ENGINES)
-    names = [e.strip() for e in args.engines.split(",") if e.strip()]
-    unknown = [e for e in names if e not in ENGINES]
-    if unknown:
-        raise EdemError(f"--engines: unknown engines {unknown} (known: {', '.join(ENGINES)})")
-    return names
+def _threads(args) -> list[int]:
+    return _integers("threads", args.threads, 1) if args.threads else sorted({1, os.cpu_count() or 1})
 
 
 def fit_exponent(sizes, seconds_per_step) -> float | None:
@@ -331,37 +572,68 @@ def fit_exponent(sizes, seconds_per_step) -> float | None:
     return float(np.polyfit(np.log(sizes), np.log(seconds_per_step), 1)[0])
 
 
+def _thread_text(threads: int) -> str:
+    return f"{threads} thread{'s' * (threads > 1)}"
+
+
+def _target(scene_name: str, text: str, value: float, goal: float, most: bool = False,
+            difference: bool = False) -> dict:
+    """A target of ``scene_name``: ``value`` ≥ ``goal`` (≤ with ``most``), missed by a factor (by the
+    ``difference``)."""
+    met = value <= goal if most else value >= goal
+    by = value - goal if difference else value / goal if most else goal / value
+    return {"scene": scene_name, "target": f"{scene_name}: {text}", "value": value, "goal": goal, "met": met,
+            "missed_by": None if met else by, "by": "difference" if difference else "factor"}
+
+
 def summarise(rows: list[dict], explicit_sizes: bool) -> dict:
-    """Ratios to the core's ellipses, each engine's α, and the targets with how far each is from being met."""
-    best = {(r["engine"], r["n"]): r for r in rows if r["status"] == "ok"}
-    for r in rows:
-        core = best.get(("edem-ellipse", r["n"]))
-        if r["status"] == "ok" and core:
+    """Ratios to the core's ellipses and speed-ups over 1 thread, each scene's engines' α (1 thread), and
+    the targets with how far each is from being met."""
+    best = {(r["scene"], r["engine"], r["n"], r["threads"]): r for r in rows if r["status"] == "ok"}
+    for (name, engine, n, threads), r in best.items():
+        core, single = best.get((name, "edem-ellipse", n, threads)), best.get((name, engine, n, 1))
+        if core:
             r["ratio_core_ellipses"] = core["body_steps_per_s"] / r["body_steps_per_s"]
-    alphas = {}
-    for engine in ENGINES:
-        ok = sorted((r["n"], r["timed_s"] / r["steps"]) for r in rows
-                    if r["engine"] == engine and r["status"] == "ok")
-        alphas[engine] = fit_exponent([n for n, _ in ok], [t for _, t in ok])
+        if single:
+            r["speedup"] = r["body_steps_per_s"] / single["body_steps_per_s"]
+    names = list(dict.fromkeys(r["scene"] for r in rows))
+    alphas = {name: {} for name in names}
+    for name in names:
+        for engine in ENGINES:
+            ok = sorted((n, r["timed_s"] / r["steps"]) for (s, e, n, t), r in best.items()
+                        if (s, e, t) == (name, engine, 1))
+            alphas[name][engine] = fit_exponent([n for n, _ in ok], [t for _, t in ok])
+    run_sizes = sorted({r["n"] for r in rows})
     targets = []
-    for text, peer, sizes, least in TARGETS:
-        for n in sizes if not explicit_sizes else sorted({r["n"] for r in rows}):
-            core, other = best.get(("edem-ellipse", n)), best.get((peer, n))
-            if core is None or other is None:
-                continue
-            ratio = core["body_steps_per_s"] / other["body_steps_per_s"]
-            targets.append({"target": f"{text} at N = {n}", "value": ratio, "goal": least,
-                            "met": ratio >= least, "missed_by": None if ratio >= least else least / ratio})
-    alpha = alphas.get("edem-ellipse")
-    if alpha is not None:
-        targets.append({"target": "core ellipses: cost exponent α ≤ 1.05", "value": alpha, "goal": 1.05,
-                        "met": alpha <= 1.05, "missed_by": None if alpha <= 1.05 else alpha - 1.05})
-    core_rows = [r for r in rows if r["engine"] == "edem-ellipse" and r["status"] == "ok"]
-    big = max(core_rows, key=lambda r: r["n"], default=None)
-    if big is not None and big["n"] >= 64000:
-        mb = big["maxrss_mb"]
-        targets.append({"target": f"core ellipses: peak memory < 500 MB at N = {big['n']}", "value": mb,
-                        "goal": 500.0, "met": mb < 500.0, "missed_by": None if mb < 500.0 else mb / 500.0})
+    for name in names:
+        core = {(n, t): r for (s, e, n, t), r in best.items() if (s, e) == (name, "edem-ellipse")}
+        for text, peer, scenes, sizes, least in TARGETS:
+            for n in run_sizes if explicit_sizes else sizes:
+                other = best.get((name, peer, n, 1))
+                if name in scenes and (n, 1) in core and other is not None:
+                    ratio = core[n, 1]["body_steps_per_s"] / other["body_steps_per_s"]
+                    targets.append(_target(name, f"{text} at N = {n}", ratio, least))
+        threads, sizes, least = SPEEDUP
+        for n in run_sizes if explicit_sizes else sizes:
+            if (n, threads) in core and (n, 1) in core:
+                targets.append(_target(name, f"core ellipses at {threads} threads ≥ {least} × 1 thread at "
+                                       f"N = {n}", core[n, threads]["speedup"], least))
+        alpha = alphas[name].get("edem-ellipse")
+        if alpha is not None:
+            targets.append(_target(name, f"core ellipses: cost exponent α ≤ {ALPHA}", alpha, ALPHA, most=True,
+                                   difference=True))
+        least_n, most_mb = MEMORY
+        big = [r for (n, _), r in core.items() if n >= least_n]
+        if big:
+            top = max(big, key=lambda r: (r["n"], r["maxrss_mb"]))
+            targets.append(_target(name, f"core ellipses: peak memory < {most_mb:.0f} MB at N = {top['n']} "
+                                   f"({_thread_text(top['threads'])}, the most of any thread count)",
+                                   top["maxrss_mb"], most_mb, most=True))
+        scene_name, most_ratio = RUN_OVER_ADVANCE
+        for (n, threads), r in sorted(core.items()) if name == scene_name else ():
+            targets.append(_target(name, f"core ellipses: run_fast ≤ {most_ratio} × System.advance at "
+                                   f"N = {n}, {_thread_text(threads)}", r["run_over_advance"], most_ratio,
+                                   most=True))
     return {"alpha": alphas, "targets": targets}
 
 
@@ -375,7 +647,8 @@ def _machine() -> dict:
             versions[module] = getattr(__import__(module), attribute)
         except ImportError:
             versions[module] = "missing"
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "versions": versions}
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "versions": versions,
+            "load_average": os.getloadavg()[0]}
 
 
 def _fmt(value, digits=3) -> str:
@@ -384,40 +657,68 @@ def _fmt(value, digits=3) -> str:
     return f"{value:.{digits}g}"
 
 
+def _scene_table(report: dict, name: str) -> list[str]:
+    info = report["scenes"][name]
+    lines = [f"## Scene `{name}`", "", f"{info['text']}; {info['steps']} timed steps "
+             f"({info['steps'] * report['dt'] * 1e3:.3g} ms simulated) after {WARMUP} warm-up steps"
+             + (f" (YADE's clumps re-settle {info['resettle']} s first, once per N: its time is `resettle_s` "
+                "in the JSON, not in set-up)." if info["resettle"] else ".")
+             + (f" Every engine starts from the core's state {info['lead']} s into the collapse, velocities "
+                "and spins included (YADE's clumps get them after re-settling from its positions)."
+                if info.get("lead") else ""), "",
+             "| engine | N | threads | status | body-steps/s | advance body-steps/s | run/advance "
+             f"| × 1 thread | set-up s | peak MB | contacts/body | moving > {FAST * 100:.0f} cm/s, start "
+             "→ end | mean speed m/s, start → end | core ellipses ÷ this |",
+             "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in report["results"]:
+        if r["scene"] != name:
+            continue
+        threads = f"{r['threads']} (single-threaded)" if ENGINES[r["engine"]][1] in SINGLE_THREADED else \
+            str(r["threads"])
+        head = f"| {r['engine']} | {r['n']} | {threads} |"
+        if r["status"] == "ok":
+            advance = r.get("advance_body_steps_per_s")
+            cells = (f"{r['body_steps_per_s']:.3e}", "–" if advance is None else f"{advance:.3e}",
+                     _fmt(r.get("run_over_advance")), _fmt(r.get("speedup")), f"{r['setup_s']:.2f}",
+                     f"{r['maxrss_mb']:.0f}", f"{r['contacts_per_body']:.2f}",
+                     f"{r['moving_start']:.0%} → {r['moving_end']:.0%}",
+                     f"{r['mean_speed_start']:.3f} → {r['mean_speed_end']:.3f}",
+                     _fmt(r.get("ratio_core_ellipses")))
+            lines.append(f"{head} ok | " + " | ".join(cells) + " |")
+        else:
+            lines.append(f"{head} **{r['status']}**: {r['message'][:120]} | | | | | | | | | | |")
+    alphas = ", ".join(f"{e} {_fmt(a)}" for e, a in report["summary"]["alpha"][name].items() if a is not None)
+    lines += ["", f"Cost exponent α (time per step ∝ N^α, 1 thread): {alphas or '–'}", ""]
+    settled = [f"N = {r['n']}: {r['followed_per_body_step']:.3f} followed, "
+               f"{r['seed_tests_per_body_step']:.4f} by the seed's test" for r in report["results"]
+               if (r["scene"], r["engine"], r["threads"], r["status"]) == (name, "edem-ellipse", 1, "ok")]
+    if settled:
+        lines += ["Core ellipses (1 thread, System.advance), pairs within reach settled per body-step by "
+                  "following the two common points of the step before (Newton's method, certified) or by the "
+                  "seed's test: " + "; ".join(settled), ""]
+    return lines
+
+
 def table(report: dict) -> str:
-    """The Markdown report: the table, the exponents and the targets."""
+    """The Markdown report: a table per scene, the exponents and the targets."""
     machine = report["machine"]
     from edem_validation.revision import revision_text
 
     lines = [f"# `edem bench` ({report['date']})", "", f"Command: `{report['command']}`  ",
              f"Commit: {revision_text(report)}  ",
-             f"Machine: {machine['cpu']}, {machine['cores']} cores, one thread per engine; "
-             f"{machine['platform']}  ",
-             "Scene: settled bed of polydisperse grains (√(ab) 4–6 mm, ellipses a/b 1.2–2.5), "
+             f"Machine: {machine['cpu']}, {machine['cores']} cores, load average "
+             f"{machine['load_average']:.2f} before the first worker (1 min); {machine['platform']}  ",
+             "Grains: polydisperse (√(ab) 4–6 mm, ellipses a/b 1.2–2.5), "
              f"k_n = {CONTACT['stiffness']:.0e} N/m, e = {CONTACT['restitution']}, "
-             f"μ = {CONTACT['friction']}, dt = {report['dt']:.4g} s, {report['steps']} timed steps "
-             f"(CPU time) after {WARMUP} warm-up steps (YADE's clumps re-settle {RESETTLE} s first).", "",
-             "| engine | N | status | body-steps/s | set-up s | peak MB | contacts/body "
-             "| core ellipses ÷ this |", "|---|---:|---|---:|---:|---:|---:|---:|"]
-    for r in report["results"]:
-        if r["status"] == "ok":
-            cells = (f"{r['body_steps_per_s']:.3e}", f"{r['setup_s']:.2f}", f"{r['maxrss_mb']:.0f}",
-                     f"{r['contacts_per_body']:.2f}", _fmt(r.get("ratio_core_ellipses")))
-            lines.append(f"| {r['engine']} | {r['n']} | ok | " + " | ".join(cells) + " |")
-        else:
-            lines.append(f"| {r['engine']} | {r['n']} | **{r['status']}**: {r['message'][:120]} | | | | | |")
-    alphas = ", ".join(f"{e} {_fmt(a)}" for e, a in report["summary"]["alpha"].items() if a is not None)
-    lines += ["", f"Cost exponent α (time per step ∝ N^α): {alphas}", ""]
-    settled = [f"N = {r['n']}: {r['followed_per_body_step']:.3f} followed, "
-               f"{r['seed_tests_per_body_step']:.4f} by the seed's test" for r in report["results"]
-               if r["engine"] == "edem-ellipse" and r["status"] == "ok"]
-    if settled:
-        lines += ["Core ellipses, pairs within reach settled per body-step by following the two common "
-                  "points of the step before (Newton's method, certified) or by the seed's test: "
-                  + "; ".join(settled), ""]
+             f"μ = {CONTACT['friction']}, dt = {report['dt']:.4g} s. Body-steps/s: the core's "
+             f"`run_fast` (trajectory {RECORDS} times, contact episodes, energy checks), its kernels alone "
+             "(`System.advance`) beside it; in CPU time at 1 thread, wall time at more. pymunk is "
+             "single-threaded: it runs at 1 thread only.", ""]
+    for name in report["scenes"]:
+        lines += _scene_table(report, name)
     lines += ["## Targets", ""]
     for t in report["summary"]["targets"]:
-        by = "" if t["met"] else f" by {_fmt(t['missed_by'])}" if "α" in t["target"] else \
+        by = "" if t["met"] else f" by {_fmt(t['missed_by'])}" if t["by"] == "difference" else \
             f" by a factor {_fmt(t['missed_by'])}"
         lines.append(f"- {t['target']}: {_fmt(t['value'])} (goal {_fmt(t['goal'])}) — "
                      f"{'met' if t['met'] else '**missed**'}{by}")
@@ -425,76 +726,100 @@ def table(report: dict) -> str:
 
 
 def plot(report: dict, path: Path) -> None:
+    """A row per scene: throughput and time per step against N, 1 thread solid, more threads dashed."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8))
-    for engine in ENGINES:
-        ok = sorted((r["n"], r["body_steps_per_s"], r["timed_s"] / r["steps"]) for r in report["results"]
-                    if r["engine"] == engine and r["status"] == "ok")
-        if not ok:
-            continue
-        n, rate, per_step = (np.array(v) for v in zip(*ok, strict=True))
-        alpha = report["summary"]["alpha"][engine]
-        ax1.loglog(n, rate, "o-", label=engine)
-        ax2.loglog(n, per_step, "o-", label=f"{engine} (α = {_fmt(alpha)})")
-    for ax, ylabel in ((ax1, "body-steps per second"), (ax2, "seconds per step")):
-        ax.set_xlabel("N (bodies)")
-        ax.set_ylabel(ylabel)
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-    ax1.set_title("throughput, settled bed, one thread")
-    ax2.set_title("time per step")
+    names = list(report["scenes"])
+    fig, axes = plt.subplots(len(names), 2, figsize=(12, 4.6 * len(names)), squeeze=False)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for (ax1, ax2), name in zip(axes, names, strict=True):
+        for k, engine in enumerate(ENGINES):
+            for threads in report["threads"]:
+                ok = sorted((r["n"], r["body_steps_per_s"], r["timed_s"] / r["steps"])
+                            for r in report["results"] if r["status"] == "ok"
+                            and (r["scene"], r["engine"], r["threads"]) == (name, engine, threads))
+                if not ok:
+                    continue
+                n, rate, per_step = (np.array(v) for v in zip(*ok, strict=True))
+                style = dict(color=colours[k % len(colours)], marker="o", ls="-" if threads == 1 else "--",
+                             mfc=None if threads == 1 else "none")
+                label = f"{engine}, {_thread_text(threads)}"
+                alpha = report["summary"]["alpha"][name][engine] if threads == 1 else None
+                ax1.loglog(n, rate, label=label, **style)
+                ax2.loglog(n, per_step, label=label + (f" (α = {_fmt(alpha)})" if alpha is not None else ""),
+                           **style)
+        for ax, ylabel in ((ax1, "body-steps per second"), (ax2, "seconds per step")):
+            ax.set_xlabel("N (bodies)")
+            ax.set_ylabel(ylabel)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=7)
+        ax1.set_title(f"{name}: throughput")
+        ax2.set_title(f"{name}: time per step")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def main(args) -> int:
-    """``edem bench``: run every engine at every size, print the table, write OUT/bench.{json,md,png}."""
-    sizes, engines = _sizes(args), _engines(args)
-    steps = args.steps if args.steps is not None else STEPS
-    if steps < 1:
-        raise EdemError(f"--steps: must be at least 1, got {steps}")
+    """``edem bench``: run every scene, engine, size and thread count, print the tables, write
+    OUT/bench.{json,md,png}."""
+    sizes, engines = _sizes(args), _names("engines", args.engines, ENGINES)
+    names, thread_counts = _names("scenes", args.scenes, SCENES), _threads(args)
+    if args.steps is not None and args.steps < 1:
+        raise EdemError(f"--steps: must be at least 1, got {args.steps}")
     out = check_out(args.out, "bench", force=args.force, known=KNOWN)
+    machine = _machine()  # before the workers: its load average is the other processes'
     cache = ROOT / "out" / "bench_states"
     dt = bench_dt()
+    scenes = {name: dict(SCENES[name]._asdict(), steps=args.steps or SCENES[name].steps,
+                         resettle=SCENES[name].resettle) for name in names}
     rows = []
     with tempfile.TemporaryDirectory(prefix=owned_prefix("edem-bench-")) as tmp:
-        for n in sizes:
-            scenes = {}
-            for engine in engines:
-                if not args.sizes and n not in SIZES and not engine.startswith("edem"):
-                    continue
-                shape = ENGINES[engine][0]
-                if shape not in scenes:
-                    scenes[shape] = Path(tmp) / f"scene_{shape}_{n}.json"
-                    write_scene(scenes[shape], n, shape, dt, steps, cache)
-                workdir = Path(tmp) / f"{engine}_{n}"
-                workdir.mkdir()
-                result = run_worker(engine, scenes[shape], workdir)
-                result.update(engine=engine, n=n)
-                if result["status"] == "ok":
-                    result["body_steps_per_s"] = n * result["steps"] / result["timed_s"]
-                    print(f"{engine:14s} N = {n:6d}: {result['body_steps_per_s']:.3e} body-steps/s, set-up "
-                          f"{result['setup_s']:.2f} s, peak {result['maxrss_mb']:.0f} MB, "
-                          f"{result['contacts_per_body']:.2f} contacts/body", flush=True)
-                else:
-                    print(f"{engine:14s} N = {n:6d}: {result['status']}: {result['message'][:200]}",
-                          flush=True)
-                rows.append(result)
-    options = (("sizes", args.sizes), ("engines", args.engines), ("steps", args.steps), ("out", args.out))
+        for name in names:
+            for n in sizes:
+                files = {}
+                for threads in thread_counts:
+                    for engine in engines:
+                        shape, kind = ENGINES[engine]
+                        if (not args.sizes and n not in SIZES and kind != "edem") or (
+                                kind in SINGLE_THREADED and threads != 1):
+                            continue
+                        if shape not in files:
+                            files[shape] = Path(tmp) / f"scene_{name}_{shape}_{n}.json"
+                            write_scene(files[shape], name, n, shape, dt, scenes[name]["steps"], cache)
+                        workdir = Path(tmp) / f"{name}_{engine}_{n}_{threads}"
+                        workdir.mkdir()
+                        result = run_worker(engine, files[shape], workdir, threads)
+                        result.update(scene=name, engine=engine, n=n, threads=threads)
+                        head = f"{name:4s} {engine:14s} N = {n:6d}, {_thread_text(threads)}:"
+                        if result["status"] == "ok":
+                            measure(result, n, threads)
+                            core = f" (kernels {result['advance_body_steps_per_s']:.3e}, run/advance " \
+                                f"{result['run_over_advance']:.2f})" if "run_over_advance" in result else ""
+                            print(f"{head} {result['body_steps_per_s']:.3e} body-steps/s{core}, set-up "
+                                  f"{result['setup_s']:.2f} s, peak {result['maxrss_mb']:.0f} MB, "
+                                  f"{result['contacts_per_body']:.2f} contacts/body, moving "
+                                  f"{result['moving_start']:.0%} → {result['moving_end']:.0%}", flush=True)
+                        else:
+                            print(f"{head} {result['status']}: {result['message'][:200]}", flush=True)
+                        rows.append(result)
+    options = (("scenes", args.scenes), ("sizes", args.sizes), ("engines", args.engines),
+               ("threads", args.threads), ("steps", args.steps), ("out", args.out))
     command = "edem bench" + "".join(f" --{k} {v}" for k, v in options if v)
     from edem_validation.revision import revision
 
     report = {"date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "command": command + " --quick" * args.quick,
-              **revision(), "machine": _machine(), "dt": dt, "steps": steps, "warmup": WARMUP,
-              "resettle": RESETTLE, "contact": CONTACT, "tile": TILE, "results": rows}
+              **revision(), "machine": machine, "dt": dt, "scenes": scenes, "threads": thread_counts,
+              "warmup": WARMUP, "records": RECORDS, "resettle": RESETTLE, "contact": CONTACT, "tile": TILE,
+              "flow_lead": FLOW_LEAD, "flow_gap": FLOW_GAP, "fast": FAST,
+              "results": rows}
     report["summary"] = summarise(rows, bool(args.sizes))
     markdown = table(report)
-    with staged(out, "bench", force=args.force, known=KNOWN, sizes=sizes, engines=engines) as staging:
+    with staged(out, "bench", force=args.force, known=KNOWN, sizes=sizes, engines=engines, scenes=names,
+                threads=thread_counts) as staging:
         (staging / "bench.json").write_text(json.dumps(report, indent=1) + "\n")
         (staging / "bench.md").write_text(markdown)
         plot(report, staging / "bench.png")

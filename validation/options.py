@@ -39,7 +39,7 @@ def add_validate_command(sub) -> None:
 
 
 def add_bench_command(sub) -> None:
-    b = sub.add_parser("bench", help="throughput of the core against YADE and pymunk on a settling scene")
+    b = sub.add_parser("bench", help="throughput of the core against YADE and pymunk on three scenes")
     add_bench_arguments(b)
     b.set_defaults(func=_main("bench", "bench"))
 
@@ -67,6 +67,10 @@ def add_bench_arguments(p) -> None:
     p.add_argument("--quick", action="store_true", help="N = 1000 and 4000 only")
     p.add_argument("--sizes", default=None, help="comma-separated N (overrides the default set)")
     p.add_argument("--engines", default=None, help="comma-separated subset of the bench's engines")
-    p.add_argument("--steps", type=int, default=None, help="timed steps in the settled phase")
+    p.add_argument("--scenes", default=None, help="comma-separated subset of bed,pour,flow (default: all)")
+    p.add_argument("--threads", default=None,
+                   help="comma-separated thread counts (default: 1 and all cores; pymunk runs at 1 only)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="timed steps of every scene (default: 1000 bed and flow, 10000 pour)")
     p.add_argument("--out", default="reports/bench", help="output folder (default: reports/bench)")
     add_force_argument(p)

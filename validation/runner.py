@@ -157,10 +157,12 @@ def _on_sigterm(signum, frame):
 
 def _start_worker(parent: int) -> None:
     """A pool worker's set-up: Ctrl-C is the parent's to handle (it stops the workers); SIGTERM, from the
-    parent stopping the pool or from Linux when the parent dies, ends the worker cleanly."""
+    parent stopping the pool or from Linux when the parent dies, ends the worker cleanly; the core runs on
+    one thread unless EDEM_THREADS says otherwise."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_sigterm)
     die_with_parent(signal.SIGTERM, parent)
+    os.environ.setdefault("EDEM_THREADS", "1")  # the workers share the cores: one thread each
 
 
 def _worker_job(job: Job) -> Outcome:
