@@ -512,5 +512,6 @@ def _check_dt(case: Case) -> None:
                 case.path,
                 "dt",
                 f"{case.dt:.3g} s is above the stability limit {limit:.3g} s "
-                "(2/ω_max with the dashpot's reduction); use a smaller dt or omit it for T_c/50",
+                "(edem.timestep.stability_limit: one contact's, or a packing's summed stiffness); use a "
+                "smaller dt or omit it for T_c/50",
             )

@@ -10,7 +10,17 @@ T_c = π/ω_max is the undamped half-period of that mode. The core's scheme (vel
 on the predicted full-step velocity v_{n+½} + (dt/2)(2a_n − a_{n−1}), :mod:`edem.forces`) is stable on the
 damped oscillator for dt < 2(√(1+16ζ²) − 4ζ)/ω: the spectral radius of its linear map (state x, v, a_n,
 a_{n−1}) reaches 1 there, computed for ζ from 0 to 16 (``tests/test_timestep.py``); the half-step dashpot
-it replaced had 2(√(1+ζ²) − ζ)/ω. That is the limit a user-given dt must stay under.
+it replaced had 2(√(1+ζ²) − ζ)/ω. That holds for one contact alone. In a packing a body's contacts add
+their springs and dashpots: on settled beds, pours and collapses of 460–1000 grains (k_n = 1e6, e = 0.5,
+μ = 0.5; the scheme run on the linearised system of the live contacts, and the full runs) the contact
+network went unstable at 0.84–0.94 × that limit (the most heavily damped mode, not the stiffest: several
+dashpots on one body), velocities chattering step to step from 0.85–1.0 ×, while the run's guards fire
+only at 1.6–2.1 ×. So with room for Z > 1 contacts per body (Z = min(PACKING_CONTACTS, other bodies +
+walls)) the limit is also at most 2(√(1+16ζ²) − 4ζ)/√(Z·max(k_n, k_t)·max_i(1/m_i + R_i²/I_i)), R the
+bounding radius: 0.53 × the single-contact limit on those scenes (Z = 7, the most contacts one ellipse
+had there, walls included), 0.57–0.63 of every measured threshold. That is the limit a user-given dt
+must stay under (:func:`stability_limit`; the default dt is 0.077 × the single-contact limit, 0.08–0.09
+of the measured thresholds).
 
 The default dt resolves the faster of the mode's two rates, the spring's ω and the dashpot's c/m = 2ζω, with
 50 steps per π: dt = T_c / (50·max(1, 2ζ)) (T_c/50 for ζ ≤ ½, i.e. e ≳ 0.3; the restitution error there is
@@ -34,6 +44,8 @@ ACCURATE_STEPS_PER_CONTACT = 10
 """Fewest steps per T_c (per T_c/(2ζ) when ζ > ½) a dt may give without an accuracy warning."""
 MIN_STEPS_PER_RUN = 1000
 """The default dt gives at least this many steps per run."""
+PACKING_CONTACTS = 7
+"""Most contacts per body the packing limit allows for (measured: 7 on an ellipse, 6 on a circle)."""
 
 
 def _mobilities(body) -> tuple[float, float]:
@@ -116,7 +128,19 @@ def worst_damping_ratio(case) -> float:
     return zeta
 
 
+def packing_omega(case) -> float:
+    """√(Z·max(k_n, k_t)·max_i(1/m_i + R_i²/I_i)) (rad/s), Z = min(PACKING_CONTACTS, other bodies + walls);
+    0 for a body that can touch one thing only."""
+    room = min(PACKING_CONTACTS, len(case.bodies) - 1 + len(case.walls))
+    if room < 2:
+        return 0.0
+    mobility = max(1.0 / b.mass + b.shape.bounding_radius**2 / b.inertia for b in case.bodies)
+    return math.sqrt(room * max(case.contact.stiffness, case.contact.tangential_stiffness) * mobility)
+
+
 def stability_limit(case) -> float:
-    """Largest stable dt (s) of the explicit integrator for the stiffest damped mode."""
+    """Largest stable dt (s): 2(√(1+16ζ²) − 4ζ)/ω for the stiffest damped single-contact mode, and for the
+    packing's summed stiffness (:func:`packing_omega`) where a body has room for more than one contact."""
     zeta = worst_damping_ratio(case)
-    return 2.0 / ((math.hypot(1.0, 4.0 * zeta) + 4.0 * zeta) * omega_max(case))  # 2(√(1+16ζ²) − 4ζ)/ω
+    omega = max(omega_max(case), packing_omega(case))
+    return 2.0 / ((math.hypot(1.0, 4.0 * zeta) + 4.0 * zeta) * omega)  # 2(√(1+16ζ²) − 4ζ)/ω

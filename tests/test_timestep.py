@@ -1,14 +1,15 @@
 """The stiffest mode, the stability limit and the blow-up detector."""
 
 import math
+import tomllib
 
 import pytest
 
-from edem.case import load_case
-from edem.errors import SimulationBlowUp
+from edem.case import case_from_dict, load_case
+from edem.errors import CaseError, SimulationBlowUp
 from edem.fast import run_fast
 from edem.simulate import run
-from edem.timestep import contact_time, default_dt, omega_max, stability_limit
+from edem.timestep import contact_time, default_dt, omega_max, packing_omega, stability_limit
 
 from .conftest import ROOT
 
@@ -92,3 +93,22 @@ def test_circle_rebound_within_a_thousandth_of_e_at_the_default_dt(make_case):
     print(f"dt = T_c/{contact_time(case) / default_dt(case):.3g}: vy+/v0 = {ratio:.6f} "
           f"({ratio / 0.5 - 1:+.4%})")
     assert ratio == pytest.approx(0.5, rel=1e-3)
+
+
+@pytest.mark.parametrize("name", ["pour_ellipses", "pour_circles", "collapse_ellipses", "gas_ellipses"])
+def test_packing_limit(name):
+    """A mass model's stated limit is its packing's (docs/theory.md): 0.53 × the single-contact limit,
+    under the contact networks' measured thresholds 0.84–0.94 ×; a dt of 0.9 × the single-contact limit
+    (where the settled circle bed chattered) is refused naming dt. One body on one wall keeps the
+    single-contact limit."""
+    case = load_case(ROOT / "validation" / "cases" / f"{name}.toml")
+    single = stability_limit(case) * packing_omega(case) / omega_max(case)
+    ratio = stability_limit(case) / single
+    print(f"{name}: single-contact limit {single:.4g} s, packing limit {stability_limit(case):.4g} s "
+          f"({ratio:.3f}), default dt {default_dt(case):.4g} s")
+    assert 0.45 < ratio < 0.6 and default_dt(case) < stability_limit(case) / 5
+    data = tomllib.loads((ROOT / "validation" / "cases" / f"{name}.toml").read_text())
+    with pytest.raises(CaseError, match="dt.*stability limit"):
+        case_from_dict(dict(data, dt=0.9 * single), case.path)
+    drop = load_case(ROOT / "validation" / "cases" / "drop_ar20_mu05.toml")
+    assert packing_omega(drop) == 0.0
