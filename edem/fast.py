@@ -76,7 +76,7 @@ class System:
         self.vel_prev, self.scratch, self.body = np.zeros((n, 3)), np.zeros((n, 2)), np.zeros((n, 6))
         self.pred, self.history = np.zeros((n, 3)), np.zeros((n, 3))
         self.meta = np.zeros(kernels.META_SIZE, dtype=np.int64)
-        self.first, self.index = np.zeros((2, n + 1), dtype=np.int64), np.zeros((3, n + 1), dtype=np.int64)
+        self.first, self.count = np.zeros((2, n + 1), dtype=np.int64), np.zeros(n, dtype=np.int64)
         self.logged: list[np.ndarray] = []
         self._allocate_contacts()
 
@@ -90,8 +90,7 @@ class System:
         if old:
             key[:, :old], xi[:, :old], depth[:, :old] = self.ckey, self.cxi, self.cdepth
         self.ckey, self.cxi, self.cdepth = key, xi, depth
-        self.slot_key, self.slots, self.rev = np.zeros(cap, dtype=np.int64), np.zeros((cap, 7)), \
-            np.zeros(cap, dtype=np.int64)
+        self.slot_key, self.slots = np.zeros(cap, dtype=np.int64), np.zeros((cap, 7))
         self.events = np.zeros((2, cap), dtype=np.int64)
         if not hasattr(self, "log"):
             self.log = np.zeros((LOG_ROWS, kernels.LOG_WIDTH))
@@ -101,9 +100,9 @@ class System:
         s, li = self.state, self.lists
         return ((s.pos, s.angle, s.vel, s.omega), (s.code, s.a, s.b, s.mass, s.inertia, self.radius),
                 (self.wall_point, self.wall_normal, self.wall_mu), self.par, self.force, self.torque,
-                (li.ref, li.pair_start, li.pair_j, li.pair_kind, li.pair_memo, li.wall_start, li.wall_idx),
-                (self.ckey, self.cxi, self.cdepth, self.slot_key, self.slots, self.first, self.rev,
-                 self.index))
+                (li.ref, li.pair_start, li.pair_j, li.pair_kind, li.pair_memo, li.wall_start, li.wall_idx,
+                 li.rev_start, li.rev_pair, li.pair_slot),
+                (self.ckey, self.cxi, self.cdepth, self.slot_key, self.slots, self.first, self.count))
 
     def forces(self) -> None:
         """Forces and torques of the current state (a run's start: the velocities are full-step ones, every
@@ -159,9 +158,7 @@ class System:
         i, p = np.divmod(log[:, kernels.L_EPISODE].astype(np.int64), n_walls + self.state.n)
         pair = p >= n_walls
         body = np.concatenate([i, p[pair] - n_walls])  # each row for body i, a pair's also for body j
-        other = np.concatenate([np.where(pair, np.char.add("body:", (p - n_walls).astype(str)),
-                                         np.char.add("wall:", p.astype(str))),
-                                np.char.add("body:", i[pair].astype(str))])
+        other = np.concatenate([p, n_walls + i[pair]])  # codes: wall K is K, body K is n_walls + K
         step = np.concatenate([log[:, kernels.L_STEP], log[pair, kernels.L_STEP]]).astype(np.int64)
         kind = np.concatenate([log[:, kernels.L_KIND], log[pair, kernels.L_KIND]])
         v = np.concatenate([log[:, kernels.L_VI:kernels.L_VI + 3], log[pair, kernels.L_VJ:kernels.L_VJ + 3]])
@@ -173,7 +170,8 @@ class System:
             (other[after] == other[starts])
         t_end = np.where(closed, step[after] * dt, np.nan)
         post = np.where(closed[:, None], v[after], np.nan)
-        return Episodes(body[starts], other[starts], step[starts] * dt, t_end, v[starts], post)
+        names = [f"wall:{k}" for k in range(n_walls)] + [f"body:{k}" for k in range(self.state.n)]
+        return Episodes(body[starts], other[starts], names, step[starts] * dt, t_end, v[starts], post)
 
     def elastic_energy(self) -> float:
         return kernels.elastic_energy(self.ckey, self.cxi, self.cdepth, self.par, self.meta)

@@ -36,7 +36,7 @@ from .follow import FOLLOWED, NOTHING, SEEDED, _pair_step
 from .forces import NEW, P_DT, P_GX, P_GY, P_K, P_KT, P_MU, P_SKIN, PERSISTENT, _contact_force
 from .geometry import _wall_contact
 from .jit import inline, kernel, parallel_twin
-from .neighbors import build_pairs, build_walls
+from .neighbors import build_pairs, build_reverse, build_walls
 from .shapes import RECTANGLE
 
 # counters and flags (meta[...])
@@ -57,7 +57,7 @@ CHUNK = 32
 @kernel
 def _bodies_contacts(lo, hi, state, shape, walls, par, lists, contacts, body, pred, fresh, old_side):
     """Bodies lo ≤ i < hi: each one's contacts (its walls, then its partners j > i: the reference path's
-    order) with their forces into its slots of ``slot_key``/``slots``, and their count into ``index[0, i]``
+    order) with their forces into its slots of ``slot_key``/``slots``, and their count into ``count[i]``
     (see :func:`contact_forces`); (pairs followed, pairs settled by the seed's test). A call, not inlined:
     numba's parallel passes fail on the inlined body, so the parallel loop runs over blocks of CHUNK bodies,
     one call each. (The tuples are unpacked once per call: per body, each array's reference count would
@@ -65,11 +65,11 @@ def _bodies_contacts(lo, hi, state, shape, walls, par, lists, contacts, body, pr
     pos, vel, omega = state[0], state[2], state[3]
     code, a, b, radius = shape[0], shape[1], shape[2], shape[5]
     wall_point, wall_normal, wall_mu = walls
-    _, pair_start, pair_j, pair_kind, pair_memo, wall_start, wall_idx = lists
-    ckey, cxi, slot_key, slots, first = contacts[0], contacts[1], contacts[3], contacts[4], contacts[5]
+    _, pair_start, pair_j, pair_kind, pair_memo, wall_start, wall_idx, _, _, pair_slot = lists
+    ckey, cxi, slot_key, slots, first, count = contacts[0], contacts[1], contacts[3], contacts[4], \
+        contacts[5], contacts[6]
     n_walls = wall_point.shape[0]
     stride = 4 * n_walls + pos.shape[0]
-    index = contacts[7]
     followed = seeded = 0
     for i in range(lo, hi):
         xi, yi, ci, si = pos[i, 0], pos[i, 1], body[i, 0], body[i, 1]
@@ -77,6 +77,7 @@ def _bodies_contacts(lo, hi, state, shape, walls, par, lists, contacts, body, pr
         n_wall = (wall_start[i + 1] - wall_start[i]) * features
         slot = base = 4 * wall_start[i] + pair_start[i]
         old, n_old = first[old_side, i], first[old_side, i + 1]  # body i's contacts in the previous list
+        pair = -1
         for q in range(n_wall + pair_start[i + 1] - pair_start[i]):
             if q < n_wall:  # this body's walls first, then its partners j > i: the reference path's order
                 w, feature = wall_idx[wall_start[i] + q // features], q % features
@@ -89,6 +90,7 @@ def _bodies_contacts(lo, hi, state, shape, walls, par, lists, contacts, body, pr
                 key, mu, nx, ny = i * stride + 4 * w + feature, wall_mu[w], -nx, -ny
             else:
                 pair = pair_start[i] + q - n_wall
+                pair_slot[pair] = -1
                 j = pair_j[pair]
                 dx, dy = pos[j, 0] - xi, pos[j, 1] - yi
                 reach = radius[i] + radius[j]
@@ -123,10 +125,12 @@ def _bodies_contacts(lo, hi, state, shape, walls, par, lists, contacts, body, pr
                 body[i, 3], pos[j, 0], pos[j, 1], (vel[j, 0], vel[j, 1], omega[j]),
                 (pred[j, 0], pred[j, 1], pred[j, 2]), body[j, 2], body[j, 3])
             slot_key[slot] = key
+            if j != i:
+                pair_slot[pair] = slot
             slots[slot, 0], slots[slot, 1], slots[slot, 2], slots[slot, 3] = fx, fy, ti, tj
             slots[slot, 4], slots[slot, 5], slots[slot, 6] = xi0, xi1, depth
             slot += 1
-        index[0, i] = slot - base
+        count[i] = slot - base
     return followed, seeded
 
 
@@ -145,20 +149,19 @@ def contact_forces(state, shape, walls, par, force, torque, lists, contacts, bod
     δ), from 4·wall_start[i] + pair_start[i]; then the list, compacted in key order; then each body's force
     gathered from its contacts in the list's order (those with a body i < it, then its own), so that every
     sum is taken in the same order whatever the number of threads: the trajectories are bit for bit the
-    same. ``rev``/``index`` hold the gather's index of the contacts each body has with bodies before it.
+    same: body i's contacts with bodies h < i are found through the neighbour lists' reverse candidates
+    (``rev_start``, ``rev_pair``: the pairs (h, i), h ascending) and each pair's slot (``pair_slot``).
 
     The arrays come in tuples (see :data:`edem.fast.System`; a compiled call takes at most 30 arguments
     to be inlined): ``state`` (pos, angle, vel, omega), ``shape`` (code, a, b, mass, inertia, radius),
     ``walls`` (point, normal, μ), ``lists`` (the neighbour lists: ref, pair_start, pair_j, pair_kind,
-    pair_memo, wall_start, wall_idx), ``contacts`` (ckey, cxi, cdepth, slot_key, slots, first, rev, index).
+    pair_memo, wall_start, wall_idx, rev_start, rev_pair, pair_slot), ``contacts`` (ckey, cxi, cdepth,
+    slot_key, slots, first, count).
     """
-    pos, angle, vel, omega = state
-    code, a, b, mass, inertia, radius = shape
-    wall_point, wall_normal, wall_mu = walls
-    _, pair_start, pair_j, pair_kind, pair_memo, wall_start, wall_idx = lists
-    ckey, cxi, cdepth, slot_key, slots, first, rev, index = contacts
-    n, n_walls = pos.shape[0], wall_point.shape[0]
-    stride = 4 * n_walls + n
+    angle, a, b, mass, inertia = state[1], shape[1], shape[2], shape[3], shape[4]
+    pair_start, wall_start, rev_start, rev_pair, pair_slot = lists[1], lists[5], lists[7], lists[8], lists[9]
+    ckey, cxi, cdepth, slot_key, slots, first, count = contacts
+    n = angle.shape[0]
     old_side = meta[M_SIDE]
     new_side = 1 - old_side
     for i in prange(n):
@@ -173,39 +176,22 @@ def contact_forces(state, shape, walls, par, force, torque, lists, contacts, bod
         followed += settled_f
         seeded += settled_s
     total = 0
-    for i in range(n + 1):
-        index[1, i] = 0
-    for i in range(n):  # the compacted list's start of each body, and its contacts with bodies before it
+    for i in range(n):  # the compacted list: body i's contacts from first[new_side, i]
         first[new_side, i] = total
-        total += index[0, i]
-        base = 4 * wall_start[i] + pair_start[i]
-        for s in range(base, base + index[0, i]):
-            p = slot_key[s] % stride
-            if p >= 4 * n_walls:
-                index[1, p - 4 * n_walls + 1] += 1
+        total += count[i]
     first[new_side, n] = total
-    for i in range(n):
-        index[1, i + 1] += index[1, i]
-        index[2, i] = index[1, i]
-    for i in range(n):  # those contacts' slots, in the list's order
-        base = 4 * wall_start[i] + pair_start[i]
-        for s in range(base, base + index[0, i]):
-            p = slot_key[s] % stride
-            if p >= 4 * n_walls:
-                j = p - 4 * n_walls
-                rev[index[2, j]] = s
-                index[2, j] += 1
     for i in prange(n):  # the list; gravity, + the force of each contact (h, i) with h < i, − i's own
         base = 4 * wall_start[i] + pair_start[i]
-        for m in range(index[0, i]):
+        for m in range(count[i]):
             c, s = first[new_side, i] + m, base + m
             ckey[new_side, c], cdepth[new_side, c] = slot_key[s], slots[s, 6]
             cxi[new_side, c, 0], cxi[new_side, c, 1] = slots[s, 4], slots[s, 5]
         fx, fy, t = mass[i] * par[P_GX], mass[i] * par[P_GY], 0.0
-        for r in range(index[1, i], index[1, i + 1]):
-            s = rev[r]
-            fx, fy, t = fx + slots[s, 0], fy + slots[s, 1], t + slots[s, 3]
-        for s in range(base, base + index[0, i]):
+        for r in range(rev_start[i], rev_start[i + 1]):
+            s = pair_slot[rev_pair[r]]
+            if s >= 0:
+                fx, fy, t = fx + slots[s, 0], fy + slots[s, 1], t + slots[s, 3]
+        for s in range(base, base + count[i]):
             fx, fy, t = fx - slots[s, 0], fy - slots[s, 1], t - slots[s, 2]
         force[i, 0], force[i, 1], torque[i] = fx, fy, t
     meta[M_SIDE], meta[M_PREVIOUS], meta[M_CONTACTS] = new_side, meta[M_CONTACTS], total
@@ -286,16 +272,17 @@ def elastic_energy(ckey, cxi, cdepth, par, meta) -> float:
 
 
 @kernel
-def rebuild(pos, radius, wall_point, wall_normal, par, ref, pair_start, pair_j, pair_kind, wall_start,
-            wall_idx, capacity, meta) -> bool:
+def rebuild(pos, radius, wall_point, wall_normal, par, lists, capacity, meta) -> bool:
     """Rebuild the neighbour lists at ``pos`` (what the pairs left is forgotten); False (and the sizes
     needed in ``meta``) if an array or the contact ``capacity`` is too short."""
+    ref, pair_start, pair_j, pair_kind, _, wall_start, wall_idx, rev_start, rev_pair, _ = lists
     skin = par[P_SKIN]
     n_pairs = build_pairs(pos, radius, skin, pair_start, pair_j)
     n_walls = build_walls(pos, radius, skin, wall_point, wall_normal, wall_start, wall_idx)
     if n_pairs < 0 or n_walls < 0 or abs(n_pairs) + 4 * abs(n_walls) > capacity:
         meta[M_NEED_PAIRS], meta[M_NEED_WALLS] = abs(n_pairs), abs(n_walls)
         return False
+    build_reverse(pair_start, pair_j, rev_start, rev_pair)
     ref[:, :] = pos
     pair_kind[:] = NOTHING
     meta[M_BUILDS] += 1
@@ -315,7 +302,7 @@ def advance(steps, record, state, shape, walls, par, force, torque, lists, conta
     pos, angle, vel, omega = state
     radius, mass, inertia = shape[5], shape[3], shape[4]
     wall_point, wall_normal = walls[0], walls[1]
-    ref, pair_start, pair_j, pair_kind, _, wall_start, wall_idx = lists
+    ref = lists[0]
     ckey = contacts[0]
     events, vel_prev, scratch, body, pred, history, log = work
     n = pos.shape[0]
@@ -332,8 +319,7 @@ def advance(steps, record, state, shape, walls, par, force, torque, lists, conta
             bad += 0 if math.isfinite(scratch[i, 0]) and math.isfinite(scratch[i, 1]) else 1
         # a run that blew up keeps its lists (binning NaN would index outside the grid); the caller's
         # checks stop it as the reference path's do
-        if far > 0 and bad == 0 and not rebuild(scratch, radius, wall_point, wall_normal, par, ref,
-                                                pair_start, pair_j, pair_kind, wall_start, wall_idx,
+        if far > 0 and bad == 0 and not rebuild(scratch, radius, wall_point, wall_normal, par, lists,
                                                 ckey.shape[1], meta):
             meta[M_STATUS] = GROW
             return step

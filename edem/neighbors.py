@@ -107,6 +107,25 @@ def build_pairs(pos, radius, skin, pair_start, pair_j) -> int:
 
 
 @njit(cache=True)
+def build_reverse(pair_start, pair_j, rev_start, rev_pair) -> None:
+    """Each body j's candidate pairs (i, j) with i < j, i ascending: pair indices into
+    ``rev_pair[rev_start[j]:rev_start[j + 1]]`` (``pair_start`` complete, ``rev_pair`` as long as
+    ``pair_j``)."""
+    n = pair_start.shape[0] - 1
+    rev_start[:] = 0
+    for p in range(pair_start[n]):
+        rev_start[pair_j[p] + 1] += 1
+    for j in range(n):
+        rev_start[j + 1] += rev_start[j]
+    fill = rev_start[:n].copy()
+    for i in range(n):
+        for p in range(pair_start[i], pair_start[i + 1]):
+            j = pair_j[p]
+            rev_pair[fill[j]] = p
+            fill[j] += 1
+
+
+@njit(cache=True)
 def build_walls(pos, radius, skin, wall_point, wall_normal, wall_start, wall_idx) -> int:
     """Fill each body's candidate walls (``wall_normal`` unit); return their number, or minus it when
     ``wall_idx`` is too short."""
@@ -140,6 +159,7 @@ class VerletLists:
         self.ref = np.full((n, 2), np.inf)
         self.pair_start = np.zeros(n + 1, dtype=np.int64)
         self.wall_start = np.zeros(n + 1, dtype=np.int64)
+        self.rev_start = np.zeros(n + 1, dtype=np.int64)
         self.pair_j = np.zeros(4 * n + 16, dtype=np.int64)
         self._pair_memory(len(self.pair_j))
         self.wall_idx = np.zeros(n + 16, dtype=np.int64)
@@ -148,6 +168,7 @@ class VerletLists:
         """Rebuild both lists at ``pos``, growing the arrays as needed."""
         while (got := build_pairs(pos, self.radius, self.skin, self.pair_start, self.pair_j)) < 0:
             self.grow(-got, 0)
+        build_reverse(self.pair_start, self.pair_j, self.rev_start, self.rev_pair)
         while (got := build_walls(pos, self.radius, self.skin, self.wall_point, self.wall_normal,
                                   self.wall_start, self.wall_idx)) < 0:
             self.grow(0, -got)
@@ -156,9 +177,12 @@ class VerletLists:
 
     def _pair_memory(self, size: int) -> None:
         """What each candidate pair leaves for the next step (:func:`edem.kernels._pair_step`): a kind and
-        eight numbers, forgotten at each build."""
+        eight numbers, forgotten at each build; its contact's slot in a step (−1: none, :mod:`edem.kernels`)
+        and the reverse list's pair indices (:func:`build_reverse`)."""
         self.pair_kind = np.zeros(size, dtype=np.int64)
         self.pair_memo = np.zeros((size, 8))
+        self.pair_slot = np.full(size, -1, dtype=np.int64)
+        self.rev_pair = np.zeros(size, dtype=np.int64)
 
     def grow(self, pairs: int, walls: int) -> None:
         """Make room for at least ``pairs`` candidate pairs and ``walls`` candidate walls (and half again)."""

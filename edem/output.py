@@ -131,11 +131,15 @@ class ImpactRecorder:
 class Episodes(Sequence):
     """Contact episodes held as arrays (the core's fast path: a packed bed of 64000 bodies has ~270k of
     them), each item the dict :class:`ImpactRecorder` makes: ``body``, ``other``, ``t_start``, ``t_end``,
-    ``pre``, ``post`` (``t_end`` and ``post`` None while open). ``other`` is a string array, ``pre`` and
-    ``post`` (n, 3) arrays of (vx, vy, ω) (``post`` NaN while open); sorted as ImpactRecorder sorts."""
+    ``pre``, ``post`` (``t_end`` and ``post`` None while open). ``other`` holds codes into ``names`` (the
+    "wall:K" / "body:K" strings), ``pre`` and ``post`` (n, 3) arrays of (vx, vy, ω) (``post`` NaN while
+    open); sorted as ImpactRecorder sorts them, by (t_start, body, other's name)."""
 
-    def __init__(self, body, other, t_start, t_end, pre, post):
-        order = np.lexsort((other, body, t_start))
+    def __init__(self, body, other, names: list[str], t_start, t_end, pre, post):
+        rank = np.empty(len(names), dtype=np.int64)
+        rank[sorted(range(len(names)), key=names.__getitem__)] = np.arange(len(names))
+        order = np.lexsort((rank[other], body, t_start))
+        self.names = names
         self.body, self.other, self.pre, self.post = body[order], other[order], pre[order], post[order]
         self.t_start, self.t_end = t_start[order], t_end[order]
 
@@ -146,9 +150,9 @@ class Episodes(Sequence):
         if isinstance(k, slice):
             return [self[m] for m in range(*k.indices(len(self)))]
         closed = not math.isnan(self.t_end[k])
-        return {"body": int(self.body[k]), "other": str(self.other[k]), "t_start": float(self.t_start[k]),
-                "t_end": float(self.t_end[k]) if closed else None, "pre": _velocity(self.pre[k]),
-                "post": _velocity(self.post[k]) if closed else None}
+        return {"body": int(self.body[k]), "other": self.names[self.other[k]],
+                "t_start": float(self.t_start[k]), "t_end": float(self.t_end[k]) if closed else None,
+                "pre": _velocity(self.pre[k]), "post": _velocity(self.post[k]) if closed else None}
 
     def __eq__(self, other) -> bool:
         return isinstance(other, Sequence) and list(self) == list(other)
