@@ -5,7 +5,8 @@ contact lists with their tangential springs). :func:`run_fast` drives it exactly
 loop runs: the kernels run many steps per call and come back to Python only where the reference path
 does something besides stepping: a trajectory sample, an energy check (every 64 steps) and the last step.
 Contact episodes are logged inside the kernels (a row per episode start or end, with the velocities the
-impact recorder needs) and replayed into it at the end, the log drained to Python whenever it fills up.
+impact recorder would take), the log drained to Python whenever it fills up, and paired into
+:class:`edem.output.Episodes` at the end (:meth:`System.episodes`).
 
 Threads: :func:`thread_count` (``EDEM_THREADS``, else every core numba may use); a system of at least
 PARALLEL_BODIES bodies then steps with :func:`edem.kernels.advance_parallel`, fewer with the one-thread
@@ -117,7 +118,7 @@ class System:
         self.history[:, :2], self.history[:, 2] = self.force, self.torque
 
     def advance(self, steps: int, record: bool = False) -> int:
-        """Run ``steps`` steps; with ``record`` log every change of contact episodes (:meth:`replay`).
+        """Run ``steps`` steps; with ``record`` log every change of contact episodes (:meth:`episodes`).
         Return the number of steps done."""
         done = 0
         while done < steps:

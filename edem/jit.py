@@ -58,6 +58,7 @@ kernel = njit(cache=True, error_model="numpy")
 parallel_kernel = njit(cache=True, error_model="numpy", parallel=True)
 """The same, with its ``prange`` loops run on numba's threads (:func:`edem.kernels.advance_parallel`)."""
 inline = njit(cache=True, error_model="numpy", inline="always")
+"""Decorator of the small helpers, inlined into their callers (a call with many array arguments costs)."""
 
 
 def parallel_twin(py_func, name: str, **calls):
@@ -68,7 +69,6 @@ def parallel_twin(py_func, name: str, **calls):
     twin = types.FunctionType(code, dict(py_func.__globals__, **calls), name, py_func.__defaults__)
     twin.__qualname__, twin.__module__, twin.__doc__ = name, py_func.__module__, py_func.__doc__
     return parallel_kernel(twin)
-"""Decorator of the small helpers, inlined into their callers (a call with many array arguments costs)."""
 
 
 @inline

@@ -144,16 +144,17 @@ def contact_forces(state, shape, walls, par, force, torque, lists, contacts, bod
     1/I, 1/a², 1/b²; ``pair_kind``, ``pair_memo`` what each candidate pair leaves for the next step
     (:func:`_pair_step`).
 
-    In three passes, each over the bodies (in parallel where compiled so): body i's contacts (its walls,
-    then its partners j > i) into its own slots of ``slot_key``/``slots`` (fx, fy, ri × f, rj × f, ξx, ξy,
-    δ), from 4·wall_start[i] + pair_start[i]; then the list, compacted in key order; then each body's force
-    gathered from its contacts in the list's order (those with a body i < it, then its own), so that every
-    sum is taken in the same order whatever the number of threads: the trajectories are bit for bit the
-    same: body i's contacts with bodies h < i are found through the neighbour lists' reverse candidates
-    (``rev_start``, ``rev_pair``: the pairs (h, i), h ascending) and each pair's slot (``pair_slot``).
+    Body i's contacts (its walls, then its partners j > i) go into its own slots of ``slot_key``/``slots``
+    (fx, fy, ri × f, rj × f, ξx, ξy, δ), from 4·wall_start[i] + pair_start[i] (in parallel over blocks of
+    bodies where compiled so); a serial prefix sum places each body's part of the compacted list; then, per
+    body (in parallel), its part of the list is written and its force gathered from its contacts in the
+    list's order: those with bodies h < i, found through the neighbour lists' reverse candidates
+    (``rev_start``, ``rev_pair``: the pairs (h, i), h ascending) and each pair's slot (``pair_slot``), then
+    its own. Every sum is taken in the same order whatever the number of threads: the trajectories are the
+    same bit for bit.
 
-    The arrays come in tuples (see :data:`edem.fast.System`; a compiled call takes at most 30 arguments
-    to be inlined): ``state`` (pos, angle, vel, omega), ``shape`` (code, a, b, mass, inertia, radius),
+    The arrays come in tuples (see :meth:`edem.fast.System._arrays`; a dozen arguments instead of thirty):
+    ``state`` (pos, angle, vel, omega), ``shape`` (code, a, b, mass, inertia, radius),
     ``walls`` (point, normal, μ), ``lists`` (the neighbour lists: ref, pair_start, pair_j, pair_kind,
     pair_memo, wall_start, wall_idx, rev_start, rev_pair, pair_slot), ``contacts`` (ckey, cxi, cdepth,
     slot_key, slots, first, count).
