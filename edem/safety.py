@@ -23,6 +23,7 @@ import re
 import shlex
 import shutil
 import signal
+import subprocess
 import sys
 import tempfile
 import time
@@ -227,3 +228,42 @@ def child_guard():
     """A ``preexec_fn`` for ``subprocess``: the child is killed when this process dies."""
     parent = os.getpid()
     return lambda: die_with_parent(signal.SIGKILL, parent)
+
+
+_CHILDREN: set[int] = set()
+"""The children :func:`run_child` runs now: what :func:`exit_now` kills."""
+
+
+def run_child(command: list[str], timeout: float, **popen) -> subprocess.CompletedProcess:
+    """``subprocess.run(command, capture_output=True, text=True, timeout=timeout)`` for a child that dies with
+    this process (:func:`child_guard`, also on SIGKILL) and that :func:`exit_now` kills first. The child is
+    killed and reaped on any exception (TimeoutExpired, KeyboardInterrupt), which is then raised."""
+    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          preexec_fn=child_guard(), **popen) as proc:
+        _CHILDREN.add(proc.pid)
+        try:
+            out, err = proc.communicate(timeout=timeout)
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        finally:
+            _CHILDREN.discard(proc.pid)
+    return subprocess.CompletedProcess(command, proc.returncode, out, err)
+
+
+def exit_now(status: int) -> None:
+    """End this process at once with ``status``, from a signal handler: the children of :func:`run_child`
+    killed and reaped, then this process's temporary folders (:data:`TEMP_PREFIXES`) removed, and no
+    exception raised into the code the signal interrupted (an exception raised there can land in a
+    finaliser or a lock release, where Python prints and ignores it and the job does not unwind)."""
+    for pid in list(_CHILDREN):
+        try:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+        except (ProcessLookupError, ChildProcessError):  # it ended, or was reaped, meanwhile
+            pass
+    for prefix in TEMP_PREFIXES:
+        for path in Path(tempfile.gettempdir()).glob(owned_prefix(prefix) + "*"):
+            shutil.rmtree(path, ignore_errors=True)
+    os._exit(status)

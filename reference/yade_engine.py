@@ -34,7 +34,7 @@ from edem.errors import EngineFailure, EngineMissing, EngineRefusal, SimulationB
 from edem.guards import run_dt, run_steps
 from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
 from edem.restitution import damping_ratio
-from edem.safety import child_guard, owned_prefix
+from edem.safety import owned_prefix, run_child
 from edem.shapes import CIRCLE, ELLIPSE
 
 from .yade_worker import EXIT_NO_YADE
@@ -233,8 +233,7 @@ def _run_worker(case, label: str, spec: dict, python: str, yade_py: str, timeout
         spec_path.write_text(json.dumps(spec))
         try:
             command = [python, "-I", str(WORKER), str(spec_path), str(out_path), yade_py]
-            proc = subprocess.run(command, cwd=tmp, env=env, capture_output=True, text=True, timeout=timeout,
-                                  check=False, preexec_fn=child_guard())
+            proc = run_child(command, timeout, cwd=tmp, env=env)
         except subprocess.TimeoutExpired:
             raise EngineFailure(f"{label} on {case.name}: YADE did not finish within {timeout:g} s and was "
                                 "stopped (pass a larger timeout=)") from None

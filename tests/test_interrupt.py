@@ -126,8 +126,9 @@ def test_validate_killed_leaves_the_report_and_no_process(tmp_path):
           f"processes gone {gone} s after that; stderr: {err!r}")
     assert ready is not None
     assert proc.returncode == 130 and seconds < 2.0
-    assert "Traceback" not in err and err.strip().splitlines() == [
-        "edem: interrupted: stopped, the previous output is left as it was"]
+    lines = [line for line in err.strip().splitlines() if not line.startswith("edem validate: ")]  # progress
+    assert "Traceback" not in err
+    assert lines == ["edem: interrupted: stopped, the previous output is left as it was"]
     assert gone is not None, group(proc.pid)
     assert tree(rep) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep", "tmp"]
@@ -153,3 +154,48 @@ def test_validate_killed_leaves_the_report_and_no_process(tmp_path):
     assert proc.returncode == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep", "tmp"]
     assert list((tmp_path / "tmp").iterdir()) == []
+
+
+WORKER = """
+import signal, sys, tempfile, time
+from edem import safety
+from edem_validation.runner import _on_sigterm
+signal.signal(signal.SIGTERM, _on_sigterm)
+tempfile.mkdtemp(prefix=safety.owned_prefix("edem-yade-"))
+class Slow:
+    def __del__(self):
+        time.sleep(0.01)
+print("ready", flush=True)
+if sys.argv[1] == "child":
+    safety.run_child([sys.executable, "-c", "import time; print(flush=True); time.sleep(600)"], 900)
+else:
+    while True:
+        Slow()
+"""
+
+
+@pytest.mark.parametrize("where", ["child", "finaliser"])
+def test_a_pool_worker_stopped_by_sigterm_exits_at_once_and_cleans_up(where, tmp_path):
+    """A validate pool worker's SIGTERM (the parent stopping the pool): exit 143 within 1 s with nothing on
+    stderr, its child process killed and its temporary folder removed, whether the signal lands while it
+    waits for a child (YADE) or inside a finaliser. The handler once raised an exception to unwind the job:
+    landing in a finaliser (pymunk's space free, logging's lock release), Python printed and ignored it, and
+    the worker went on (CI: a Traceback on validate's stderr, and once a hang)."""
+    (tmp_path / "tmp").mkdir()
+    env = dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
+    worker = subprocess.Popen([sys.executable, "-c", WORKER, where], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, start_new_session=True)
+    STARTED.append(worker.pid)
+    assert worker.stdout.readline() == "ready\n"
+    time.sleep(0.5)
+    children = [pid for pid, _ in group(worker.pid) if pid != worker.pid]
+    folders = os.listdir(tmp_path / "tmp")
+    sent = time.monotonic()
+    worker.send_signal(signal.SIGTERM)
+    _, err = worker.communicate(timeout=30)
+    seconds = time.monotonic() - sent
+    print(f"{where}: children {children}, folders {folders}; exit {worker.returncode} {seconds:.2f} s after "
+          f"SIGTERM; left: {group(worker.pid)}, {os.listdir(tmp_path / 'tmp')}; stderr {err!r}")
+    assert len(folders) == 1 and len(children) == (1 if where == "child" else 0)
+    assert worker.returncode == 128 + signal.SIGTERM and seconds < 1.0 and err == ""
+    assert group(worker.pid) == [] and os.listdir(tmp_path / "tmp") == []

@@ -110,7 +110,7 @@ import numpy as np
 
 import edem_reference
 from edem.errors import EdemError
-from edem.safety import check_out, child_guard, owned_prefix, staged
+from edem.safety import check_out, owned_prefix, run_child, staged
 
 ROOT = Path(__file__).resolve().parents[1]
 YADE_WORKER = Path(edem_reference.__file__).with_name("yade_bench_worker.py")
@@ -507,8 +507,7 @@ def run_worker(engine: str, scene_path: Path, workdir: Path, threads: int = 1) -
         command = [sys.executable, "-m", "edem_validation.bench", engine, str(scene_path), str(out)]
     start = time.perf_counter()
     try:
-        proc = subprocess.run(command, env=env, cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT,
-                              preexec_fn=child_guard())
+        proc = run_child(command, TIMEOUT, env=env, cwd=ROOT)
     except subprocess.TimeoutExpired:
         return {"status": "failed", "message": f"timed out after {TIMEOUT} s"}
     if proc.returncode == EXIT_MISSING:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from edem.engines import engine_label, parse_engine, run_engine
 from edem.errors import EdemError, EngineMissing, EngineRefusal
 from edem.output import RunResult
-from edem.safety import die_with_parent
+from edem.safety import die_with_parent, exit_now
 
 
 @dataclass(frozen=True)
@@ -124,7 +124,7 @@ def run_jobs(jobs: list[Job], workers: int = 1, scheduler: str | None = None) ->
         pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context,
                                                       initializer=_start_worker, initargs=(os.getpid(),))
         try:
-            futures = {pool.submit(_worker_job, job): k for k, job in enumerate(jobs)}
+            futures = {pool.submit(run_job, job): k for k, job in enumerate(jobs)}
             for future in concurrent.futures.as_completed(futures):
                 outcomes[futures[future]] = future.result()
                 bar.update()
@@ -141,40 +141,19 @@ STOP_GRACE = 1.0
 """Seconds the pool's workers get to end their job (kill YADE, remove temporary folders) when stopped."""
 
 
-class _Stopped(BaseException):
-    """Raised in a pool worker by SIGTERM during a job, so that the job unwinds (its YADE child killed, its
-    temporary folder removed) before the worker exits."""
-
-
-_in_job = False
-
-
 def _on_sigterm(signum, frame):
-    if _in_job:
-        raise _Stopped
-    os._exit(128 + signum)
+    exit_now(128 + signum)
 
 
 def _start_worker(parent: int) -> None:
     """A pool worker's set-up: Ctrl-C is the parent's to handle (it stops the workers); SIGTERM, from the
-    parent stopping the pool or from Linux when the parent dies, ends the worker cleanly; the core runs on
+    parent stopping the pool or from Linux when the parent dies, ends the worker at once, its YADE child
+    killed and its temporary folders removed (:func:`edem.safety.exit_now`); the core runs on
     one thread unless EDEM_THREADS says otherwise."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_sigterm)
     die_with_parent(signal.SIGTERM, parent)
     os.environ.setdefault("EDEM_THREADS", "1")  # the workers share the cores: one thread each
-
-
-def _worker_job(job: Job) -> Outcome:
-    """:func:`run_job` in a pool worker; exits the worker once a SIGTERM has unwound the job."""
-    global _in_job
-    _in_job = True
-    try:
-        return run_job(job)
-    except _Stopped:
-        os._exit(128 + signal.SIGTERM)
-    finally:
-        _in_job = False
 
 
 def _stop(pool: concurrent.futures.ProcessPoolExecutor) -> None:
