@@ -35,12 +35,14 @@ _TOP = {
     "impacts",
     "contact",
     "walls",
+    "sinks",
     "bodies",
     "bodies_csv",
 }
 _CONTACT = {"stiffness", "restitution", "friction", "tangential_stiffness_ratio", "damping_mass",
             "wall_point"}
-_WALL = {"point", "normal", "friction"}
+_WALL = {"point", "normal", "start", "end", "friction"}
+_SINK = {"region", "reinsert_region"}
 _BODY = {"shape", "a", "b", "density", "position", "angle", "velocity", "spin"}
 CSV_COLUMNS = ("shape", "a", "b", "density", "x", "y", "angle", "vx", "vy", "spin")
 
@@ -61,9 +63,26 @@ class ContactLaw:
 
 @dataclass(frozen=True)
 class Wall:
-    point: tuple[float, float]
-    normal: tuple[float, float]  # unit, pointing into the region where the bodies are
+    """An infinite straight wall (``point``, ``normal``), or with ``end`` a segment from ``point`` to
+    ``end``, both of whose faces act and whose ends are rounded (:func:`edem.geometry.wall_geometry`)."""
+
+    point: tuple[float, float]  # a point of the wall's line; a segment's start
+    normal: tuple[float, float]  # unit, into the region where the bodies are; a segment's left normal
     friction: float | None = None
+    end: tuple[float, float] | None = None
+
+    @property
+    def is_segment(self) -> bool:
+        return self.end is not None
+
+
+@dataclass(frozen=True)
+class Sink:
+    """A body whose centre enters ``region`` (xmin, ymin, xmax, ymax) leaves the run, or with
+    ``reinsert_region`` is put back there at rest where it overlaps nothing (:mod:`edem.sinks`)."""
+
+    region: tuple[float, float, float, float]
+    reinsert_region: tuple[float, float, float, float] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,6 +111,7 @@ class Case:
     contact: ContactLaw
     bodies: tuple[Body, ...]
     walls: tuple[Wall, ...] = ()
+    sinks: tuple[Sink, ...] = ()
     gravity: tuple[float, float] = (0.0, -9.81)
     dt: float | None = None
     output_interval: float | None = None
@@ -165,6 +185,49 @@ class _Reader:
         if choices is not None and value not in choices:
             self.fail(key, f"must be one of {', '.join(map(repr, choices))}, got {value!r}")
         return value
+
+
+def _wall(w: _Reader) -> Wall:
+    """An infinite wall (point, normal) or a segment (start, end)."""
+    friction = w.number("friction", nonnegative=True, required=False)
+    line, segment = [k for k in ("point", "normal") if k in w.table], [k for k in ("start", "end")
+                                                                        if k in w.table]
+    if line and segment:
+        w.fail(line[0], f"an infinite wall (point, normal) or a segment (start, end), not both: "
+               f"{line[0]} and {segment[0]} given")
+    if segment:
+        start, end = w.vector("start"), w.vector("end")
+        length = math.hypot(end[0] - start[0], end[1] - start[1])
+        if not length > 1e-12 * max(1.0, *map(abs, start + end)):
+            w.fail("end", f"the segment has zero length (start {list(start)} = end {list(end)})")
+        return Wall(point=start, normal=(-(end[1] - start[1]) / length, (end[0] - start[0]) / length),
+                    friction=friction, end=end)
+    nx, ny = w.vector("normal")
+    length = math.hypot(nx, ny)
+    if length < 1e-12:
+        w.fail("normal", "has zero length")
+    return Wall(point=w.vector("point"), normal=(nx / length, ny / length), friction=friction)
+
+
+def _region(s: _Reader, key: str, required: bool = True):
+    """A region [xmin, ymin, xmax, ymax] with min < max."""
+    if key not in s.table:
+        if required:
+            s.fail(key, "missing field")
+        return None
+    value = s.table[key]
+    if (not isinstance(value, list) or len(value) != 4
+            or any(isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
+                   for v in value)):
+        s.fail(key, f"must be [xmin, ymin, xmax, ymax], four finite numbers, got {value!r}")
+    x0, y0, x1, y1 = map(float, value)
+    if not (x0 < x1 and y0 < y1):
+        s.fail(key, f"needs xmin < xmax and ymin < ymax, got {value!r}")
+    return (x0, y0, x1, y1)
+
+
+def _sink(s: _Reader) -> Sink:
+    return Sink(region=_region(s, "region"), reinsert_region=_region(s, "reinsert_region", required=False))
 
 
 def _body(reader: _Reader) -> Body:
@@ -326,18 +389,11 @@ def case_from_dict(data: dict, path=None) -> Case:
     if not isinstance(raw_walls, list):
         top.fail("walls", "must be an array of tables [[walls]]")
     for k, raw in enumerate(raw_walls):
-        w = _Reader(path, raw, f"walls[{k}].", _WALL)
-        nx, ny = w.vector("normal")
-        length = math.hypot(nx, ny)
-        if length < 1e-12:
-            w.fail("normal", "has zero length")
-        walls.append(
-            Wall(
-                point=w.vector("point"),
-                normal=(nx / length, ny / length),
-                friction=w.number("friction", nonnegative=True, required=False),
-            )
-        )
+        walls.append(_wall(_Reader(path, raw, f"walls[{k}].", _WALL)))
+    raw_sinks = data.get("sinks", [])
+    if not isinstance(raw_sinks, list):
+        top.fail("sinks", "must be an array of tables [[sinks]]")
+    sinks = [_sink(_Reader(path, raw, f"sinks[{k}].", _SINK)) for k, raw in enumerate(raw_sinks)]
     bodies = []
     raw_bodies = data.get("bodies", [])
     if not isinstance(raw_bodies, list):
@@ -355,6 +411,7 @@ def case_from_dict(data: dict, path=None) -> Case:
         contact=law,
         bodies=tuple(bodies),
         walls=tuple(walls),
+        sinks=tuple(sinks),
         gravity=top.vector("gravity", (0.0, -9.81)),
         dt=top.number("dt", positive=True, required=False),
         output_interval=top.number("output_interval", positive=True, required=False),
@@ -389,7 +446,7 @@ def _check_pairs(case: Case) -> None:
         body, wall = case.bodies[k], case.walls[w]
         tol = OVERLAP_TOLERANCE * half[k]
         hits = wall_geometry(body.shape.code, body.shape.a, body.shape.b, body.position, body.angle,
-                             wall.point, wall.normal)
+                             wall.point, wall.normal, wall.end)
         depth = max((g.depth for g in hits), default=0.0)
         if depth > tol:
             raise CaseError(
@@ -425,9 +482,18 @@ _SLACK = 1e-9
 
 def _wall_suspects(walls, pos, angle, code, a, b, tol):
     """(body, wall) pairs, body by body, whose support-function depth h(−n) − (c − p)·n exceeds ``tol``
-    (less a slack): the exact check looks at these only."""
+    (less a slack), or, on a segment, whose bounding circle reaches it: the exact check looks at these
+    only."""
     hits = []
+    reach = np.where(code == RECTANGLE, np.hypot(a, b), np.maximum(a, b))
     for w, wall in enumerate(walls):
+        if wall.is_segment:
+            (x0, y0), (x1, y1) = wall.point, wall.end
+            ux, uy = x1 - x0, y1 - y0
+            t = np.clip(((pos[:, 0] - x0) * ux + (pos[:, 1] - y0) * uy) / (ux * ux + uy * uy), 0.0, 1.0)
+            near = np.hypot(pos[:, 0] - x0 - t * ux, pos[:, 1] - y0 - t * uy) < reach * (1.0 + _SLACK)
+            hits += [(k, w) for k in np.flatnonzero(near).tolist()]
+            continue
         nx, ny = wall.normal
         depth = (_support(-nx, -ny, angle, code, a, b)
                  - ((pos[:, 0] - wall.point[0]) * nx + (pos[:, 1] - wall.point[1]) * ny))

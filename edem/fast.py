@@ -24,11 +24,13 @@ import numpy as np
 
 from . import __version__, forces, kernels
 from .errors import EdemError
+from .geometry import WALL_FEATURES
 from .guards import Watch, run_dt, run_steps
 from .neighbors import VerletLists
 from .observables import kinetic_energy, potential_energy
 from .output import Episodes, RunResult, TrajectoryRecorder, final_states
 from .restitution import damping_ratio
+from .sinks import Sinks
 from .state import State
 from .timestep import contact_time, stability_limit
 
@@ -57,6 +59,16 @@ def thread_count(requested: int | None = None) -> int:
     return min(count, numba.config.NUMBA_NUM_THREADS)
 
 
+def _axis(wall) -> tuple[float, float, float]:
+    """A wall's axis for the kernels: a segment's unit direction and length, (0, 0, 0) for an infinite
+    wall."""
+    if not wall.is_segment:
+        return (0.0, 0.0, 0.0)
+    dx, dy = wall.end[0] - wall.point[0], wall.end[1] - wall.point[1]
+    length = math.hypot(dx, dy)
+    return (dx / length, dy / length, length)
+
+
 class System:
     """A case's bodies, walls and contact law as the kernels' arrays, advanced in place on ``state``."""
 
@@ -70,7 +82,9 @@ class System:
         self.wall_normal = np.array([np.asarray(w.normal) / math.hypot(*w.normal) for w in case.walls],
                                     dtype=float).reshape(-1, 2)
         self.wall_mu = np.array([case.wall_friction(k) for k in range(len(case.walls))], dtype=float)
-        self.lists = VerletLists(self.radius, (self.wall_point, self.wall_normal), skin)
+        self.wall_axis = np.array([_axis(w) for w in case.walls], dtype=float).reshape(-1, 3)
+        self.sinks = np.array([s.region for s in case.sinks], dtype=float).reshape(-1, 4)
+        self.lists = VerletLists(self.radius, (self.wall_point, self.wall_normal, self.wall_axis), skin)
         self.par = forces.parameters(case.contact, damping_ratio(case.contact.restitution), dt, case.gravity,
                                      self.lists.skin)
         self.force, self.torque = np.zeros((n, 2)), np.zeros(n)
@@ -83,7 +97,7 @@ class System:
 
     def _allocate_contacts(self) -> None:
         """Contact and event arrays for as many contacts as the neighbour arrays can yield (kept contents)."""
-        cap = len(self.lists.pair_j) + 4 * len(self.lists.wall_idx)
+        cap = len(self.lists.pair_j) + WALL_FEATURES * len(self.lists.wall_idx)
         old = self.ckey.shape[1] if hasattr(self, "ckey") else 0
         if cap <= old:
             return
@@ -100,7 +114,8 @@ class System:
         """The kernels' (state, shape, walls, par, force, torque, lists, contacts) (:mod:`edem.kernels`)."""
         s, li = self.state, self.lists
         return ((s.pos, s.angle, s.vel, s.omega), (s.code, s.a, s.b, s.mass, s.inertia, self.radius),
-                (self.wall_point, self.wall_normal, self.wall_mu), self.par, self.force, self.torque,
+                (self.wall_point, self.wall_normal, self.wall_mu, self.wall_axis, self.sinks), self.par,
+                self.force, self.torque,
                 (li.ref, li.pair_start, li.pair_j, li.pair_kind, li.pair_memo, li.wall_start, li.wall_idx,
                  li.rev_start, li.rev_pair, li.pair_slot),
                 (self.ckey, self.cxi, self.cdepth, self.slot_key, self.slots, self.first, self.count))
@@ -138,6 +153,8 @@ class System:
                 kernels.log_changes(self.state.n, len(self.wall_point), self.events, self.vel_prev,
                                     self.state.vel, self.state.omega, self.meta[kernels.M_STEP], self.log,
                                     self.meta)
+            elif status == kernels.SUNK:  # a body's centre in a sink: the caller's (edem.sinks)
+                break
         return done
 
     def _drain(self) -> None:
@@ -180,15 +197,15 @@ class System:
     def depths(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The current contacts as (body, other body or −1 for a wall, depth) arrays."""
         side, count = self.meta[kernels.M_SIDE], self.meta[kernels.M_CONTACTS]
-        walls = 4 * len(self.wall_point)
+        walls = WALL_FEATURES * len(self.wall_point)
         body, p = np.divmod(self.ckey[side, :count], walls + self.state.n)
         return body, np.where(p < walls, -1, p - walls), self.cdepth[side, :count]
 
     def contacts(self) -> tuple[int, int]:
         """(body–body contacts, body–wall contacts) of the current step."""
         side, count = self.meta[kernels.M_SIDE], self.meta[kernels.M_CONTACTS]
-        p = self.ckey[side, :count] % (4 * len(self.wall_point) + self.state.n)
-        walls = int(np.count_nonzero(p < 4 * len(self.wall_point)))
+        p = self.ckey[side, :count] % (WALL_FEATURES * len(self.wall_point) + self.state.n)
+        walls = int(np.count_nonzero(p < WALL_FEATURES * len(self.wall_point)))
         return int(count) - walls, walls
 
     @property
@@ -229,8 +246,10 @@ def run_fast(case, dt: float | None = None, threads: int | None = None) -> RunRe
         kin, pot, el = kinetic_energy(state), potential_energy(state, case.gravity), system.elastic_energy()
         return (t, kin, pot, el, kin + pot + el)
 
-    def check(t, energy):
-        watch.check(state, t, energy, *system.depths(), step)
+    sinks = Sinks(case, system) if case.sinks else None
+
+    def check(t, energy):  # less what the sinks took out and put in
+        watch.check(state, t, energy - (sinks.injected if sinks else 0.0), *system.depths(), step)
 
     system.forces()
     e0 = energies(0.0)
@@ -242,6 +261,8 @@ def run_fast(case, dt: float | None = None, threads: int | None = None) -> RunRe
         stop = _next_stop(traj, step, steps, dt)
         step += system.advance(stop - step, record=case.impacts == "all")
         t = step * dt
+        if sinks and (system.meta[kernels.M_STATUS] == kernels.SUNK or sinks.waiting):
+            sinks.apply(t)
         if traj.due(t) or step == steps:
             row = energies(t)
             check(t, row[4])
@@ -265,4 +286,5 @@ def run_fast(case, dt: float | None = None, threads: int | None = None) -> RunRe
                     "neighbour_builds": system.builds, "pairs_followed": system.settled[0],
                     "seed_tests": system.settled[1]},
         energy={name: energy[:, k] for k, name in enumerate(ENERGY_COLUMNS)},
+        outflow=sinks.outflow() if sinks else None,
     )

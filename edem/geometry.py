@@ -187,7 +187,108 @@ def pair_contact(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj, exact_circles):
     return _seeded(xi, yi, ci, si, ai, bi, xj, yj, cj, sj, aj, bj)[:6]
 
 
-wall_contact = kernel(_wall_contact.py_func)
+WALL_FEATURES = 6
+"""Contacts a body may have with one wall, each a ``feature``: a rectangle's corners 0–3 on the wall's face
+(a circle or an ellipse: its deepest point, 0), and a segment's end points 4 and 5 inside the body."""
+START, END = 4, 5
+
+
+@inline
+def _nearest_on_ellipse(a, b, y0, y1):
+    """The point of the ellipse x²/a² + y²/b² = 1 nearest to (y0, y1), a point inside it (the ellipse's
+    frame): x_k = a_k² y_k/(t + a_k²) at the root t ∈ (−min(a, b)², 0] of
+    Σ (a_k y_k/(t + a_k²))² = 1, found by bisection (Eberly, "Distance from a point to an ellipse")."""
+    s0, s1 = (1.0 if y0 >= 0.0 else -1.0), (1.0 if y1 >= 0.0 else -1.0)
+    z0, z1 = abs(y0), abs(y1)
+    if a == b:  # a circle: along the radius (the x axis from the centre itself)
+        r = hypot(z0, z1)
+        return (s0 * a, 0.0) if r == 0.0 else (s0 * a * z0 / r, s1 * a * z1 / r)
+    swap = a < b  # the first axis the larger
+    if swap:
+        a, b, z0, z1 = b, a, z1, z0
+    if z1 == 0.0 and z0 < (a * a - b * b) / a:  # on the major axis, inside its evolute: off the axis
+        x0 = a * a * z0 / (a * a - b * b)
+        x1 = b * math.sqrt(max(0.0, 1.0 - (x0 / a) ** 2))
+    else:
+        lo, hi = -b * b, 0.0
+        for _ in range(200):
+            t = 0.5 * (lo + hi)
+            if t <= lo or t >= hi:
+                break
+            if (a * z0 / (t + a * a)) ** 2 + (b * z1 / (t + b * b)) ** 2 > 1.0:
+                lo = t
+            else:
+                hi = t
+        t = 0.5 * (lo + hi)
+        x0, x1 = a * a * z0 / (t + a * a), b * b * z1 / (t + b * b)
+    if swap:
+        x0, x1 = x1, x0
+    return s0 * x0, s1 * x1
+
+
+@inline
+def _inside_point(code, a, b, x, y, c, s, ex, ey):
+    """(depth, qx, qy, nx, ny) of the point (ex, ey) against a body: its distance to the body's boundary,
+    the nearest boundary point q and the body's outward normal there, if the point is inside (else depth
+    ≤ 0)."""
+    lx, ly = (ex - x) * c + (ey - y) * s, -(ex - x) * s + (ey - y) * c
+    if code == RECTANGLE:
+        dx, dy = a - abs(lx), b - abs(ly)
+        if dx <= 0.0 or dy <= 0.0:
+            return 0.0, 0.0, 0.0, 0.0, 0.0
+        if dx < dy:
+            qx, qy, ux, uy, depth = (a if lx >= 0.0 else -a), ly, (1.0 if lx >= 0.0 else -1.0), 0.0, dx
+        else:
+            qx, qy, ux, uy, depth = lx, (b if ly >= 0.0 else -b), 0.0, (1.0 if ly >= 0.0 else -1.0), dy
+    else:
+        if (lx / a) ** 2 + (ly / b) ** 2 >= 1.0:
+            return 0.0, 0.0, 0.0, 0.0, 0.0
+        qx, qy = _nearest_on_ellipse(a, b, lx, ly)
+        gx, gy = qx / (a * a), qy / (b * b)  # the gradient: the outward normal
+        g = hypot(gx, gy)
+        ux, uy, depth = gx / g, gy / g, hypot(qx - lx, qy - ly)
+    return depth, x + qx * c - qy * s, y + qx * s + qy * c, ux * c - uy * s, ux * s + uy * c
+
+
+@inline
+def _wall_feature(code, a, b, x, y, c, s, wx, wy, nx, ny, ux, uy, length, feature):
+    """(depth, px, py, nx, ny) of one feature of a body on a wall: an infinite wall (``length`` 0: the
+    half-plane (x − w)·n < 0 solid, n its unit normal) or a segment from (wx, wy) along the unit (ux, uy)
+    over ``length``, both of whose faces act (n its left normal) and whose ends are rounded. The returned
+    normal points from the body into the wall, the point is the body's (its deepest point in the wall, or a
+    segment end's nearest boundary point); a contact where depth > 0.
+
+    On a segment the face facing the body's centre acts where the feature (the body's deepest point beyond
+    the segment's line, or a rectangle's corner) projects within the segment; an end point inside the body
+    acts through its nearest boundary point (depth the distance to it): for a circle or an ellipse only the
+    end beyond which its deepest point projects, so that face and end never act together, and the contact
+    is continuous where it passes from one to the other."""
+    if length == 0.0:
+        if feature >= START:
+            return 0.0, 0.0, 0.0, 0.0, 0.0
+        depth, px, py = _wall_contact(code, a, b, x, y, c, s, wx, wy, nx, ny, feature)
+        return depth, px, py, -nx, -ny
+    if (x - wx) * nx + (y - wy) * ny < 0.0:  # the face towards the centre
+        nx, ny = -nx, -ny
+    if feature < START:
+        depth, px, py = _wall_contact(code, a, b, x, y, c, s, wx, wy, nx, ny, feature)
+        along = (px - wx) * ux + (py - wy) * uy
+        if code != RECTANGLE and feature != 0:
+            return 0.0, 0.0, 0.0, 0.0, 0.0
+        if along < 0.0 or along > length:
+            return 0.0, 0.0, 0.0, 0.0, 0.0
+        return depth, px, py, -nx, -ny
+    ex, ey = (wx, wy) if feature == START else (wx + length * ux, wy + length * uy)
+    if code != RECTANGLE:  # only the end beyond which the deepest point projects
+        _, px, py = _wall_contact(code, a, b, x, y, c, s, wx, wy, nx, ny, 0)
+        along = (px - wx) * ux + (py - wy) * uy
+        if (along >= 0.0) if feature == START else (along <= length):
+            return 0.0, 0.0, 0.0, 0.0, 0.0
+    depth, qx, qy, mx, my = _inside_point(code, a, b, x, y, c, s, ex, ey)
+    return depth, qx, qy, mx, my
+
+
+wall_contact = kernel(_wall_feature.py_func)
 
 
 @dataclass(frozen=True, eq=False)
@@ -217,25 +318,41 @@ def pair_geometry(ci, theta_i: float, ai: float, bi: float, cj, theta_j: float, 
     return ContactGeometry(np.array([nx, ny]), np.array([px, py]), depth) if found else None
 
 
-def wall_geometry(shape_code: int, a: float, b: float, centre, angle: float, wall_point,
-                  wall_normal) -> list[ContactGeometry]:
-    """Contacts of a body with a straight wall (half-plane ``(x − wall_point)·wall_normal < 0`` is solid).
+def wall_features(shape_code: int, segment: bool) -> tuple[int, ...]:
+    """The features (:data:`WALL_FEATURES`) a body of ``shape_code`` may touch a wall with: a rectangle's
+    corners (and a segment's ends), a circle's or an ellipse's deepest point (and a segment's ends)."""
+    corners = (0, 1, 2, 3) if shape_code == RECTANGLE else (0,)
+    return corners + (START, END) if segment else corners
 
-    ``wall_normal`` points from the wall into the free side (it is normalised here). Each contact has
-    normal ``−wall_normal`` (from the body into the wall, the wall playing body j) and depth
-    ``−(x − wall_point)·wall_normal > 0`` at its point x: for a circle or an ellipse the one deepest point
-    (the support point in direction ``−wall_normal``), for a rectangle every penetrating corner. Nothing is
-    returned at depth ≤ 0.
+
+def wall_geometry(shape_code: int, a: float, b: float, centre, angle: float, wall_point,
+                  wall_normal, end=None) -> list[ContactGeometry]:
+    """Contacts of a body with a straight wall: the half-plane ``(x − wall_point)·wall_normal < 0`` is
+    solid, or with ``end`` the segment from ``wall_point`` to ``end`` (both faces, rounded ends).
+
+    ``wall_normal`` points from the wall into the free side (it is normalised here; a segment's is
+    recomputed from its ends). Each contact has its normal from the body into the wall (the wall playing
+    body j) and its depth > 0: on a face ``−(x − wall_point)·n`` at the point x, for a circle or an ellipse
+    the one deepest point (the support point in direction −n), for a rectangle every penetrating corner,
+    on a segment only where that point projects within it; a segment's end point inside the body acts
+    along the body's normal at its nearest boundary point (:func:`_wall_feature`). Nothing is returned at
+    depth ≤ 0.
     """
     if shape_code not in (CIRCLE, ELLIPSE, RECTANGLE):
         raise ValueError(f"unknown shape code {shape_code}")
-    size = math.hypot(wall_normal[0], wall_normal[1])
-    nx, ny = wall_normal[0] / size, wall_normal[1] / size
+    wx, wy = float(wall_point[0]), float(wall_point[1])
+    if end is None:
+        size = math.hypot(wall_normal[0], wall_normal[1])
+        nx, ny, ux, uy, length = wall_normal[0] / size, wall_normal[1] / size, 0.0, 0.0, 0.0
+    else:
+        length = math.hypot(end[0] - wx, end[1] - wy)
+        ux, uy = (end[0] - wx) / length, (end[1] - wy) / length
+        nx, ny = -uy, ux
     c, s = math.cos(angle), math.sin(angle)
     contacts = []
-    for feature in range(4 if shape_code == RECTANGLE else 1):
-        depth, px, py = wall_contact(shape_code, a, b, float(centre[0]), float(centre[1]), c, s,
-                                     float(wall_point[0]), float(wall_point[1]), nx, ny, feature)
+    for feature in wall_features(shape_code, end is not None):
+        depth, px, py, mx, my = wall_contact(shape_code, a, b, float(centre[0]), float(centre[1]), c, s,
+                                             wx, wy, nx, ny, ux, uy, length, feature)
         if depth > 0.0:
-            contacts.append(ContactGeometry(np.array([-nx, -ny]), np.array([px, py]), depth, feature))
+            contacts.append(ContactGeometry(np.array([mx, my]), np.array([px, py]), depth, feature))
     return contacts

@@ -8,22 +8,20 @@ loop is bookkeeping: the neighbour lists, each pair's memory of the previous ste
 the contact lists below.
 
 The contact list of a step is built in the reference loop's order (body i ascending; its walls, then its
-partners j > i ascending), so every force is summed in the same order. A contact's key is
-``i·(4 n_walls + n) + p`` with ``p = 4 w + feature`` for wall w (the feature is the corner of a rectangle,
-0 otherwise) and ``p = 4 n_walls + j`` for body j: keys ascend along the list, and the tangential spring ξ
-of a persistent contact is found in body i's part of the previous step's list (``first``) by a merge (a
-contact not found there is new: its dashpot's first-step weight, :mod:`edem.forces`). Each body's
-contacts are found and their forces computed independently of the others' (into its own slots), then the
-list is compacted and each body's force gathered from its contacts in the list's order
-(:func:`contact_forces`): the same sums in the same order whatever the number of threads, so
-:func:`advance_parallel` gives the numbers of :func:`advance` bit for bit. A step is kick–drift–kick
-velocity Verlet, with each body's predicted full-step velocity for the dashpots; the neighbour lists
-(:mod:`edem.neighbors`) are rebuilt at the start of a step when the positions the step will reach are more
-than skin/2 from the last build. Arrays are read and written in the loops of the kernels alone (the
-helpers take and return scalars and tuples); the kernels take their arrays in tuples (``state``,
-``shape``, ``walls``, ``lists``, ``contacts``, ``work``: see :func:`contact_forces`, :func:`advance`).
-Contact episodes are logged in the loop (:func:`log_changes`) for :meth:`edem.fast.System.episodes`.
-"""
+partners j > i ascending), so every force is summed in the same order. A contact's key is ``i·(6 n_walls + n)
++ p`` with ``p = 6 w + feature`` for wall w (the feature: :data:`edem.geometry.WALL_FEATURES`) and ``p = 6
+n_walls + j`` for body j: keys ascend along the list, and the tangential spring ξ of a persistent contact is
+found in body i's part of the previous step's list (``first``) by a merge (a contact not found there is new:
+its dashpot's first-step weight, :mod:`edem.forces`). Each body's contacts are found and their forces computed
+independently of the others' (into its own slots), then the list is compacted and each body's force gathered
+from its contacts in the list's order (:func:`contact_forces`): the same sums in the same order whatever the
+number of threads, so :func:`advance_parallel` gives the numbers of :func:`advance` bit for bit. A step is
+kick–drift–kick velocity Verlet, with each body's predicted full-step velocity for the dashpots; the neighbour
+lists (:mod:`edem.neighbors`) are rebuilt at the start of a step when the positions the step will reach are
+more than skin/2 from the last build. Arrays are read and written in the loops of the kernels alone (the
+helpers take and return scalars and tuples); the kernels take their arrays in tuples (``state``, ``shape``,
+``walls``, ``lists``, ``contacts``, ``work``: see :func:`contact_forces`, :func:`advance`). Contact episodes
+are logged in the loop (:func:`log_changes`) for :meth:`edem.fast.System.episodes`. """
 
 from __future__ import annotations
 
@@ -34,7 +32,7 @@ from numba import prange
 
 from .follow import FOLLOWED, NOTHING, SEEDED, _pair_step
 from .forces import NEW, P_DT, P_GX, P_GY, P_K, P_KT, P_MU, P_SKIN, PERSISTENT, _contact_force
-from .geometry import _wall_contact
+from .geometry import START, WALL_FEATURES, _wall_feature
 from .jit import inline, kernel, parallel_twin
 from .neighbors import build_pairs, build_reverse, build_walls
 from .shapes import RECTANGLE
@@ -44,7 +42,7 @@ M_SIDE, M_CONTACTS, M_PREVIOUS, M_REPORTED, M_STARTED, M_ENDED, M_STATUS, M_BUIL
     M_NEED_WALLS, M_FOLLOWED, M_SEEDED, M_LOGGED, M_STEP = range(14)
 META_SIZE = 14
 # status after advance()
-DONE, FULL, GROW = 0, 1, 2
+DONE, FULL, GROW, SUNK = 0, 1, 2, 3
 # a row of the episode log: the step, the episode (i·(n_walls + n) + (w | n_walls + j)), STARTED or ENDED,
 # then body i's and body j's (vx, vy, ω): before the step for a start, after it for an end
 L_STEP, L_EPISODE, L_KIND, L_VI, L_VJ = 0, 1, 2, 3, 6
@@ -64,30 +62,37 @@ def _bodies_contacts(lo, hi, state, shape, walls, par, lists, contacts, body, pr
     cost more than a body's candidates.)"""
     pos, vel, omega = state[0], state[2], state[3]
     code, a, b, radius = shape[0], shape[1], shape[2], shape[5]
-    wall_point, wall_normal, wall_mu = walls
+    wall_point, wall_normal, wall_mu, wall_axis = walls[0], walls[1], walls[2], walls[3]
     _, pair_start, pair_j, pair_kind, pair_memo, wall_start, wall_idx, _, _, pair_slot = lists
     ckey, cxi, slot_key, slots, first, count = contacts[0], contacts[1], contacts[3], contacts[4], \
         contacts[5], contacts[6]
     n_walls = wall_point.shape[0]
-    stride = 4 * n_walls + pos.shape[0]
+    stride = WALL_FEATURES * n_walls + pos.shape[0]
+    segments = False
+    for w in range(n_walls):
+        segments |= wall_axis[w, 2] > 0.0
     followed = seeded = 0
     for i in range(lo, hi):
         xi, yi, ci, si = pos[i, 0], pos[i, 1], body[i, 0], body[i, 1]
-        features = 4 if code[i] == RECTANGLE else 1
+        rect = code[i] == RECTANGLE  # its corners (and a segment's ends), else its deepest point (and ends)
+        features = (6 if rect else 3) if segments else (4 if rect else 1)
         n_wall = (wall_start[i + 1] - wall_start[i]) * features
-        slot = base = 4 * wall_start[i] + pair_start[i]
+        slot = base = WALL_FEATURES * wall_start[i] + pair_start[i]
         old, n_old = first[old_side, i], first[old_side, i + 1]  # body i's contacts in the previous list
         pair = -1
         for q in range(n_wall + pair_start[i + 1] - pair_start[i]):
             if q < n_wall:  # this body's walls first, then its partners j > i: the reference path's order
                 w, feature = wall_idx[wall_start[i] + q // features], q % features
-                nx, ny = wall_normal[w, 0], wall_normal[w, 1]
-                depth, px, py = _wall_contact(code[i], a[i], b[i], xi, yi, ci, si, wall_point[w, 0],
-                                              wall_point[w, 1], nx, ny, feature)
+                if not rect and feature > 0:
+                    feature += START - 1
+                depth, px, py, nx, ny = _wall_feature(
+                    code[i], a[i], b[i], xi, yi, ci, si, wall_point[w, 0], wall_point[w, 1],
+                    wall_normal[w, 0], wall_normal[w, 1], wall_axis[w, 0], wall_axis[w, 1], wall_axis[w, 2],
+                    feature)
                 if not depth > 0.0:  # as wall_geometry: a contact where depth > 0 (not NaN)
                     continue
                 j = i  # (the wall plays body j: its state is not used)
-                key, mu, nx, ny = i * stride + 4 * w + feature, wall_mu[w], -nx, -ny
+                key, mu = i * stride + WALL_FEATURES * w + feature, wall_mu[w]
             else:
                 pair = pair_start[i] + q - n_wall
                 pair_slot[pair] = -1
@@ -97,7 +102,7 @@ def _bodies_contacts(lo, hi, state, shape, walls, par, lists, contacts, body, pr
                 if dx * dx + dy * dy > reach * reach:
                     pair_kind[pair] = NOTHING
                     continue
-                key, mu = i * stride + 4 * n_walls + j, par[P_MU]
+                key, mu = i * stride + WALL_FEATURES * n_walls + j, par[P_MU]
                 while old < n_old and ckey[old_side, old] < key:
                     old += 1
                 memo = (pair_memo[pair, 0], pair_memo[pair, 1], pair_memo[pair, 2], pair_memo[pair, 3],
@@ -145,7 +150,7 @@ def contact_forces(state, shape, walls, par, force, torque, lists, contacts, bod
     (:func:`_pair_step`).
 
     Body i's contacts (its walls, then its partners j > i) go into its own slots of ``slot_key``/``slots``
-    (fx, fy, ri × f, rj × f, ξx, ξy, δ), from 4·wall_start[i] + pair_start[i] (in parallel over blocks of
+    (fx, fy, ri × f, rj × f, ξx, ξy, δ), from 6·wall_start[i] + pair_start[i] (in parallel over blocks of
     bodies where compiled so); a serial prefix sum places each body's part of the compacted list; then, per
     body (in parallel), its part of the list is written and its force gathered from its contacts in the
     list's order: those with bodies h < i, found through the neighbour lists' reverse candidates
@@ -155,7 +160,8 @@ def contact_forces(state, shape, walls, par, force, torque, lists, contacts, bod
 
     The arrays come in tuples (see :meth:`edem.fast.System._arrays`; a dozen arguments instead of thirty):
     ``state`` (pos, angle, vel, omega), ``shape`` (code, a, b, mass, inertia, radius),
-    ``walls`` (point, normal, μ), ``lists`` (the neighbour lists: ref, pair_start, pair_j, pair_kind,
+    ``walls`` (point, normal, μ, axis: a segment's unit direction and length, 0 for an infinite wall;
+    sinks: their regions), ``lists`` (the neighbour lists: ref, pair_start, pair_j, pair_kind,
     pair_memo, wall_start, wall_idx, rev_start, rev_pair, pair_slot), ``contacts`` (ckey, cxi, cdepth,
     slot_key, slots, first, count).
     """
@@ -182,7 +188,7 @@ def contact_forces(state, shape, walls, par, force, torque, lists, contacts, bod
         total += count[i]
     first[new_side, n] = total
     for i in prange(n):  # the list; gravity, + the force of each contact (h, i) with h < i, − i's own
-        base = 4 * wall_start[i] + pair_start[i]
+        base = WALL_FEATURES * wall_start[i] + pair_start[i]
         for m in range(count[i]):
             c, s = first[new_side, i] + m, base + m
             ckey[new_side, c], cdepth[new_side, c] = slot_key[s], slots[s, 6]
@@ -206,9 +212,10 @@ contact_forces_parallel = parallel_twin(contact_forces.py_func, "contact_forces_
 @inline
 def _episode(key, n, n_walls):
     """The episode of a contact key, feature dropped: ``i·(n_walls + n) + (w | n_walls + j)``."""
-    stride = 4 * n_walls + n
+    stride = WALL_FEATURES * n_walls + n
     i, p = key // stride, key % stride
-    return i * (n_walls + n) + (p // 4 if p < 4 * n_walls else p - 3 * n_walls)
+    return i * (n_walls + n) + (p // WALL_FEATURES if p < WALL_FEATURES * n_walls
+                                else p - (WALL_FEATURES - 1) * n_walls)
 
 
 @kernel
@@ -273,14 +280,14 @@ def elastic_energy(ckey, cxi, cdepth, par, meta) -> float:
 
 
 @kernel
-def rebuild(pos, radius, wall_point, wall_normal, par, lists, capacity, meta) -> bool:
+def rebuild(pos, radius, walls, par, lists, capacity, meta) -> bool:
     """Rebuild the neighbour lists at ``pos`` (what the pairs left is forgotten); False (and the sizes
     needed in ``meta``) if an array or the contact ``capacity`` is too short."""
     ref, pair_start, pair_j, pair_kind, _, wall_start, wall_idx, rev_start, rev_pair, _ = lists
     skin = par[P_SKIN]
     n_pairs = build_pairs(pos, radius, skin, pair_start, pair_j)
-    n_walls = build_walls(pos, radius, skin, wall_point, wall_normal, wall_start, wall_idx)
-    if n_pairs < 0 or n_walls < 0 or abs(n_pairs) + 4 * abs(n_walls) > capacity:
+    n_walls = build_walls(pos, radius, skin, walls[0], walls[1], walls[3], wall_start, wall_idx)
+    if n_pairs < 0 or n_walls < 0 or abs(n_pairs) + WALL_FEATURES * abs(n_walls) > capacity:
         meta[M_NEED_PAIRS], meta[M_NEED_WALLS] = abs(n_pairs), abs(n_walls)
         return False
     build_reverse(pair_start, pair_j, rev_start, rev_pair)
@@ -296,13 +303,16 @@ def advance(steps, record, state, shape, walls, par, force, torque, lists, conta
     (n, 3) the force and torque of the step before); return how many were done. With ``record`` every
     change of contact episodes goes to ``log`` (:func:`log_changes`); when a step's changes do not fit, it
     stops after that step (status ``FULL``, the changes left in ``events`` for the caller to log once it has
-    emptied ``log``). Stops before a step (status ``GROW``) when the neighbour arrays must grow.
+    emptied ``log``). Stops before a step (status ``GROW``) when the neighbour arrays must grow, and after
+    a step that took a body's centre into a sink's region (status ``SUNK``, for the caller to take it out
+    of the run or reinsert it: :mod:`edem.sinks`). A body with ``radius`` < 0 has left the run: it is in
+    no contact and does not move.
     ``meta[M_STEP]`` counts the steps done over the calls. Every loop over the bodies is independent per
     body (in parallel in :func:`advance_parallel`). The tuples as in :func:`contact_forces`, and ``work``:
     (events, vel_prev, scratch, body, pred, history, log)."""
     pos, angle, vel, omega = state
     radius, mass, inertia = shape[5], shape[3], shape[4]
-    wall_point, wall_normal = walls[0], walls[1]
+    wall_point, sinks = walls[0], walls[4]
     ref = lists[0]
     ckey = contacts[0]
     events, vel_prev, scratch, body, pred, history, log = work
@@ -313,20 +323,22 @@ def advance(steps, record, state, shape, walls, par, force, torque, lists, conta
     for step in range(steps):
         far = bad = 0
         for i in prange(n):  # where the drift will take each body (same arithmetic as below)
-            scratch[i, 0] = pos[i, 0] + dt * (vel[i, 0] + half * force[i, 0] / mass[i])
-            scratch[i, 1] = pos[i, 1] + dt * (vel[i, 1] + half * force[i, 1] / mass[i])
+            moves = 1.0 if radius[i] >= 0.0 else 0.0  # (a body that left the run through a sink stays put)
+            scratch[i, 0] = pos[i, 0] + moves * dt * (vel[i, 0] + half * force[i, 0] / mass[i])
+            scratch[i, 1] = pos[i, 1] + moves * dt * (vel[i, 1] + half * force[i, 1] / mass[i])
             dx, dy = scratch[i, 0] - ref[i, 0], scratch[i, 1] - ref[i, 1]
             far += 1 if dx * dx + dy * dy > limit else 0
             bad += 0 if math.isfinite(scratch[i, 0]) and math.isfinite(scratch[i, 1]) else 1
         # a run that blew up keeps its lists (binning NaN would index outside the grid); the caller's
         # checks stop it as the reference path's do
-        if far > 0 and bad == 0 and not rebuild(scratch, radius, wall_point, wall_normal, par, lists,
-                                                ckey.shape[1], meta):
+        if far > 0 and bad == 0 and not rebuild(scratch, radius, walls, par, lists, ckey.shape[1], meta):
             meta[M_STATUS] = GROW
             return step
         for i in prange(n):
             if record:
                 vel_prev[i, 0], vel_prev[i, 1], vel_prev[i, 2] = vel[i, 0], vel[i, 1], omega[i]
+            if radius[i] < 0.0:
+                continue
             vel[i, 0] += half * force[i, 0] / mass[i]
             vel[i, 1] += half * force[i, 1] / mass[i]
             omega[i] += half * torque[i] / inertia[i]
@@ -340,16 +352,25 @@ def advance(steps, record, state, shape, walls, par, force, torque, lists, conta
             pos[i, 1] += dt * vel[i, 1]
             angle[i] += dt * omega[i]
         contact_forces(state, shape, walls, par, force, torque, lists, contacts, body, pred, NEW, meta)
+        sunk = 0
         for i in prange(n):
+            if radius[i] < 0.0:
+                continue
             vel[i, 0] += half * force[i, 0] / mass[i]
             vel[i, 1] += half * force[i, 1] / mass[i]
             omega[i] += half * torque[i] / inertia[i]
+            for k in range(sinks.shape[0]):
+                if sinks[k, 0] <= pos[i, 0] <= sinks[k, 2] and sinks[k, 1] <= pos[i, 1] <= sinks[k, 3]:
+                    sunk += 1
         meta[M_STEP] += 1
         if record and episode_changes(ckey, n, wall_point.shape[0], events, meta):
             if meta[M_LOGGED] + meta[M_STARTED] + meta[M_ENDED] > log.shape[0]:
                 meta[M_STATUS] = FULL
                 return step + 1
             log_changes(n, wall_point.shape[0], events, vel_prev, vel, omega, meta[M_STEP], log, meta)
+        if sunk > 0:
+            meta[M_STATUS] = SUNK
+            return step + 1
     meta[M_STATUS] = DONE
     return steps
 

@@ -2,7 +2,8 @@
 
 Candidates are built from the bounding circles inflated by the skin ``s``: a pair (i < j) is a candidate
 when ``|c_i − c_j| <= r_i + r_j + s`` and wall w is a candidate of body i when the centre's signed distance
-to the wall line is at most ``r_i + s``. While no body has moved more than ``s/2`` since the build, every
+to the wall line (a segment: its distance to the segment) is at most ``r_i + s``. A body that left the run
+(through a sink: radius < 0) is in no list. While no body has moved more than ``s/2`` since the build, every
 pair whose bounding circles overlap (and every wall a body can touch) is among the candidates, so the
 lists are rebuilt only when some body has moved farther (rotation never matters: a bounding circle is
 centred on the centroid).
@@ -39,11 +40,19 @@ def moved_too_far(pos, ref, skin) -> bool:
 
 
 @njit(cache=True)
-def _cells(pos, cell, n_cells_max):
-    """Bin the centres: (cell side, nx, order of bodies by cell, start of each cell in that order)."""
+def _cells(pos, radius, cell, n_cells_max):
+    """Bin the centres of the bodies in the run (radius ≥ 0; a body that left, radius < 0, in no cell):
+    (cell side, nx, order of bodies by cell, start of each cell in that order)."""
     n = pos.shape[0]
-    x0, y0 = pos[:, 0].min(), pos[:, 1].min()
-    width, height = pos[:, 0].max() - x0, pos[:, 1].max() - y0
+    x0 = y0 = np.inf
+    x1 = y1 = -np.inf
+    for i in range(n):
+        if radius[i] >= 0.0:
+            x0, y0 = min(x0, pos[i, 0]), min(y0, pos[i, 1])
+            x1, y1 = max(x1, pos[i, 0]), max(y1, pos[i, 1])
+    if x0 > x1:  # none left in the run
+        x0 = y0 = x1 = y1 = 0.0
+    width, height = x1 - x0, y1 - y0
     nx, ny = int(width / cell) + 1, int(height / cell) + 1
     if nx * ny > n_cells_max:
         cell *= math.sqrt(nx * ny / n_cells_max)
@@ -51,6 +60,9 @@ def _cells(pos, cell, n_cells_max):
     index = np.empty(n, dtype=np.int64)
     start = np.zeros(nx * ny + 1, dtype=np.int64)
     for i in range(n):
+        if radius[i] < 0.0:
+            index[i] = -1
+            continue
         cx = min(int((pos[i, 0] - x0) / cell), nx - 1)
         cy = min(int((pos[i, 1] - y0) / cell), ny - 1)
         index[i] = cx + nx * cy
@@ -60,6 +72,8 @@ def _cells(pos, cell, n_cells_max):
     fill = start[:-1].copy()
     order = np.empty(n, dtype=np.int64)
     for i in range(n):
+        if index[i] < 0:
+            continue
         order[fill[index[i]]] = i
         fill[index[i]] += 1
     return nx, ny, index, order, start
@@ -75,11 +89,14 @@ def build_pairs(pos, radius, skin, pair_start, pair_j) -> int:
         pair_start[1:] = 0
         return 0
     cell = 2.0 * radius.max() + skin
-    nx, ny, index, order, start = _cells(pos, cell, 4 * n + 16)
+    nx, ny, index, order, start = _cells(pos, radius, cell, 4 * n + 16)
     cap = pair_j.shape[0]
     count = 0
     for i in range(n):
         first = count
+        if index[i] < 0:
+            pair_start[i + 1] = count
+            continue
         cx, cy = index[i] % nx, index[i] // nx
         for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
             for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
@@ -126,16 +143,20 @@ def build_reverse(pair_start, pair_j, rev_start, rev_pair) -> None:
 
 
 @njit(cache=True)
-def build_walls(pos, radius, skin, wall_point, wall_normal, wall_start, wall_idx) -> int:
-    """Fill each body's candidate walls (``wall_normal`` unit); return their number, or minus it when
-    ``wall_idx`` is too short."""
+def build_walls(pos, radius, skin, wall_point, wall_normal, wall_axis, wall_start, wall_idx) -> int:
+    """Fill each body's candidate walls (``wall_normal`` unit; ``wall_axis`` a segment's unit direction
+    and length, 0 for an infinite wall: its distance to the segment counts, on either face); return their
+    number, or minus it when ``wall_idx`` is too short."""
     cap = wall_idx.shape[0]
     count = 0
     wall_start[0] = 0
     for i in range(pos.shape[0]):
-        for w in range(wall_point.shape[0]):
-            dist = ((pos[i, 0] - wall_point[w, 0]) * wall_normal[w, 0]
-                    + (pos[i, 1] - wall_point[w, 1]) * wall_normal[w, 1])
+        for w in range(wall_point.shape[0] if radius[i] >= 0.0 else 0):
+            rx, ry = pos[i, 0] - wall_point[w, 0], pos[i, 1] - wall_point[w, 1]
+            dist = rx * wall_normal[w, 0] + ry * wall_normal[w, 1]
+            if wall_axis[w, 2] > 0.0:
+                t = min(max(rx * wall_axis[w, 0] + ry * wall_axis[w, 1], 0.0), wall_axis[w, 2])
+                dist = math.hypot(rx - t * wall_axis[w, 0], ry - t * wall_axis[w, 1])
             if dist <= (radius[i] + skin) * _MARGIN:
                 if count < cap:
                     wall_idx[count] = w
@@ -147,15 +168,19 @@ def build_walls(pos, radius, skin, wall_point, wall_normal, wall_start, wall_idx
 class VerletLists:
     """Candidate pairs and walls of a set of bodies, with their arrays and the positions of the last build.
 
-    ``radius`` are the bounding radii; ``walls`` a pair (points (w, 2), unit normals (w, 2)).
+    ``radius`` are the bounding radii (< 0: a body that left the run, in no list); ``walls`` a triple
+    (points (w, 2), unit normals (w, 2), axes (w, 3): a segment's unit direction and length, 0 for an
+    infinite wall).
     """
 
-    def __init__(self, radius: np.ndarray, walls: tuple[np.ndarray, np.ndarray], skin: float | None = None):
-        self.radius = np.ascontiguousarray(radius, dtype=float)
+    def __init__(self, radius: np.ndarray, walls: tuple[np.ndarray, np.ndarray, np.ndarray],
+                 skin: float | None = None):
+        self.radius = np.ascontiguousarray(radius, dtype=float)  # (the caller's array, if it is one)
         self.wall_point, self.wall_normal = (np.ascontiguousarray(w, dtype=float).reshape(-1, 2)
-                                             for w in walls)
+                                             for w in walls[:2])
+        self.wall_axis = np.ascontiguousarray(walls[2], dtype=float).reshape(-1, 3)
         n = len(self.radius)
-        self.skin = float(SKIN_FRACTION * np.median(self.radius)) if skin is None else float(skin)
+        self.skin = float(SKIN_FRACTION * np.median(np.abs(self.radius))) if skin is None else float(skin)
         self.ref = np.full((n, 2), np.inf)
         self.pair_start = np.zeros(n + 1, dtype=np.int64)
         self.wall_start = np.zeros(n + 1, dtype=np.int64)
@@ -170,7 +195,7 @@ class VerletLists:
             self.grow(-got, 0)
         build_reverse(self.pair_start, self.pair_j, self.rev_start, self.rev_pair)
         while (got := build_walls(pos, self.radius, self.skin, self.wall_point, self.wall_normal,
-                                  self.wall_start, self.wall_idx)) < 0:
+                                  self.wall_axis, self.wall_start, self.wall_idx)) < 0:
             self.grow(0, -got)
         self.ref[:] = pos
         self.pair_kind[:] = 0

@@ -33,6 +33,7 @@ class RunResult:
     final: list[dict]
     parameters: dict = field(default_factory=dict)
     energy: dict[str, np.ndarray] | None = None
+    outflow: np.ndarray | None = None  # (m, 3): t, body, mass of each exit through a sink (edem.sinks)
 
     def summary(self) -> dict:
         return {
@@ -165,13 +166,14 @@ def final_states(state: np.ndarray) -> list[dict]:
     ]
 
 
-RUN_FILES = ("trajectory.csv", "summary.json", "energy.csv")
+RUN_FILES = ("trajectory.csv", "summary.json", "energy.csv", "outflow.csv")
 """What ``edem run`` writes into its output folder (besides the manifest, :data:`edem.safety.MARKER`)."""
 
 
 def write_run(result: RunResult, out: Path, force: bool = False) -> Path:
-    """Write ``trajectory.csv``, ``summary.json`` (and ``energy.csv``) into ``out`` atomically through
-    :func:`edem.safety.staged`: a folder edem did not write is refused (or, with ``force``, moved aside)."""
+    """Write ``trajectory.csv``, ``summary.json`` (and ``energy.csv``, and ``outflow.csv`` with sinks) into
+    ``out`` atomically through :func:`edem.safety.staged`: a folder edem did not write is refused (or, with
+    ``force``, moved aside)."""
     with staged(out, "run", force=force, known=RUN_FILES, case=result.case, engine=result.engine) as tmp:
         tr = result.trajectory
         table = np.column_stack([tr[c] for c in TRAJECTORY_COLUMNS]) if len(tr["t"]) else np.empty((0, 8))
@@ -194,6 +196,9 @@ def write_run(result: RunResult, out: Path, force: bool = False) -> Path:
                 comments="",
                 fmt="%.17g",
             )
+        if result.outflow is not None:
+            np.savetxt(tmp / "outflow.csv", result.outflow, delimiter=",", header="t,body,mass", comments="",
+                       fmt=["%.17g", "%d", "%.17g"])
         _write_summary(result.summary(), tmp / "summary.json")
     return Path(out)
 

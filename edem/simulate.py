@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__
+from .errors import EngineRefusal
 from .forces import NEW, P_DT, PERSISTENT, contact_force, parameters
 from .geometry import pair_geometry, wall_geometry
 from .guards import Watch, run_dt, run_steps
@@ -52,7 +53,8 @@ class ContactForces:
         self.zeta = damping_ratio(case.contact.restitution)
         self.par = parameters(case.contact, self.zeta, 0.0)
         self.walls = [
-            (np.array(w.point), np.array(w.normal), case.wall_friction(k)) for k, w in enumerate(case.walls)
+            (np.array(w.point), np.array(w.normal), case.wall_friction(k), w.end)
+            for k, w in enumerate(case.walls)
         ]
         self.mu = case.contact.friction
         self.radius = np.array([b.shape.bounding_radius for b in case.bodies])
@@ -92,9 +94,9 @@ class ContactForces:
         torque = np.zeros(state.n)
         seen = set()
         for i in range(state.n):
-            for w, (point, normal, mu) in enumerate(self.walls):
+            for w, (point, normal, mu, end) in enumerate(self.walls):
                 for geo in wall_geometry(
-                    state.code[i], state.a[i], state.b[i], state.pos[i], state.angle[i], point, normal
+                    state.code[i], state.a[i], state.b[i], state.pos[i], state.angle[i], point, normal, end
                 ):
                     key = (i, "wall", w, geo.feature)
                     seen.add(key)
@@ -140,6 +142,9 @@ class ContactForces:
 @np.errstate(over="ignore", invalid="ignore")  # overflow is what the watch reports, with a message
 def run(case, *, dt: float | None = None) -> RunResult:
     """Run ``case`` in the core (reference path) and return its trajectory, impacts and summary."""
+    if case.sinks:
+        raise EngineRefusal(f"edem-reference on {case.name}: sinks are the kernels' (edem.sinks); run it in "
+                            "edem")
     dt = dt if dt is not None else run_dt(case)
     steps = run_steps(case, dt)
     state = State.from_case(case)

@@ -278,7 +278,7 @@ def test_neighbour_search_matches_brute_force(spread):
     radius = rng.uniform(0.004, 0.012, n)
     pos = rng.uniform(0.0, 0.3, (n, 2))
     pos[:5] *= spread
-    walls = (np.array([[0.0, 0.0], [0.3, 0.0]]), np.array([[0.0, 1.0], [-0.6, 0.8]]))
+    walls = (np.array([[0.0, 0.0], [0.3, 0.0]]), np.array([[0.0, 1.0], [-0.6, 0.8]]), np.zeros((2, 3)))
 
     def brute(p, reach):
         d = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))

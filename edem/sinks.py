@@ -1,0 +1,111 @@
+"""Sinks: a body whose centre enters a sink's region leaves the run, or is put back at rest elsewhere.
+
+The compiled time loop stops after a step that took a body's centre into a sink's region
+(:data:`edem.kernels.SUNK`); :meth:`Sinks.apply` then records the exit (t, body, mass: ``outflow.csv``) and
+either takes the body out of the run (its bounding radius made negative: it is in no neighbour list, keeps
+no contact and does not move; the trajectory shows it at rest where it left) or, with the sink's
+``reinsert_region``, puts it back at rest (its orientation kept) at a random place of that region where its
+bounding circle overlaps no body's and no wall's, so that a silo's head stays constant. A body for which
+no free place is found in :data:`TRIES` draws waits out of the run and is tried again at every later stop.
+
+Energy: an exit takes the body's kinetic energy out of the run and a reinsertion adds potential energy;
+their sum (:attr:`Sinks.injected`) is the source the energy watch subtracts (:mod:`edem.guards`).
+The draws come from a generator seeded with :data:`SEED`: a run is reproducible.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+TRIES = 200
+"""Random places tried for a reinserted body at each stop."""
+SEED = 20261215
+
+
+def _inside(pos: np.ndarray, region) -> np.ndarray:
+    x0, y0, x1, y1 = region
+    return (pos[:, 0] >= x0) & (pos[:, 0] <= x1) & (pos[:, 1] >= y0) & (pos[:, 1] <= y1)
+
+
+def clear_of_walls(case, centres: np.ndarray, radius: float) -> np.ndarray:
+    """Mask of the ``centres`` whose circle of ``radius`` is clear of every wall of ``case`` (an infinite
+    wall: on its free side; a segment: at least ``radius`` from it)."""
+    free = np.ones(len(centres), dtype=bool)
+    for wall in case.walls:
+        rel = centres - np.asarray(wall.point)
+        if wall.is_segment:
+            axis = np.asarray(wall.end) - np.asarray(wall.point)
+            t = np.clip(rel @ axis / (axis @ axis), 0.0, 1.0)
+            free &= np.hypot(*(rel - t[:, None] * axis).T) >= radius
+        else:
+            free &= rel @ np.asarray(wall.normal) >= radius
+    return free
+
+
+class Sinks:
+    """A run's sinks: what left through them (:attr:`rows`) and the bodies waiting for a free place."""
+
+    def __init__(self, case, system):
+        self.case, self.system = case, system
+        self.rng = np.random.default_rng(SEED)
+        self.rows: list[tuple[float, int, float]] = []
+        self.waiting: list[tuple[int, int]] = []  # (body, sink)
+        self.injected = 0.0
+
+    def apply(self, t: float) -> None:
+        """Take every body whose centre is in a sink's region out of the run (recording its exit), put
+        the reinserted ones back where there is room, and retry the waiting ones."""
+        system, state = self.system, self.system.state
+        active = system.radius >= 0.0
+        for k, sink in enumerate(self.case.sinks):
+            for i in np.flatnonzero(active & _inside(state.pos, sink.region)).tolist():
+                self.rows.append((t, i, float(state.mass[i])))
+                self._take_out(i)
+                active[i] = False
+                if sink.reinsert_region is not None:
+                    self.waiting.append((i, k))
+        self.waiting = [(i, k) for i, k in self.waiting if not self._reinsert(i, k)]
+
+    def _energy(self, i: int) -> float:
+        s = self.system.state
+        g = np.asarray(self.case.gravity)
+        return float(0.5 * s.mass[i] * (s.vel[i] @ s.vel[i]) + 0.5 * s.inertia[i] * s.omega[i] ** 2
+                     - s.mass[i] * (g @ s.pos[i]))
+
+    def _rest(self, i: int) -> None:
+        """Body i at rest, no force but gravity (if in the run), the neighbour lists rebuilt next step."""
+        system, s = self.system, self.system.state
+        before = self._energy(i)
+        s.vel[i], s.omega[i] = 0.0, 0.0
+        weight = s.mass[i] * np.asarray(self.case.gravity) if system.radius[i] >= 0.0 else 0.0
+        system.force[i], system.torque[i] = weight, 0.0
+        system.history[i, :2], system.history[i, 2] = weight, 0.0
+        system.lists.ref[i] = np.inf
+        self.injected += self._energy(i) - before
+
+    def _take_out(self, i: int) -> None:
+        self.system.radius[i] = -abs(self.system.radius[i])
+        self._rest(i)
+
+    def _reinsert(self, i: int, k: int) -> bool:
+        """Put body i at rest at a free place of sink k's reinsert region; False if none was found."""
+        system, s = self.system, self.system.state
+        x0, y0, x1, y1 = self.case.sinks[k].reinsert_region
+        r = abs(system.radius[i])
+        tries = self.rng.uniform((x0, y0), (x1, y1), size=(TRIES, 2))
+        free = clear_of_walls(self.case, tries, r)
+        others = np.flatnonzero(system.radius >= 0.0)
+        for m in np.flatnonzero(free).tolist():
+            gap = np.hypot(*(s.pos[others] - tries[m]).T) - system.radius[others]
+            if np.all(gap > r):
+                system.radius[i] = r
+                before = self._energy(i)
+                s.pos[i] = tries[m]
+                self.injected += self._energy(i) - before
+                self._rest(i)
+                return True
+        return False
+
+    def outflow(self) -> np.ndarray:
+        """(m, 3) rows (t, body, mass) of every exit, in time order."""
+        return np.array(self.rows, dtype=float).reshape(-1, 3)
