@@ -419,8 +419,31 @@ def case_from_dict(data: dict, path=None) -> Case:
         path=path,
     )
     _check_pairs(case)
+    _check_sinks(case)
     _check_dt(case)
     return case
+
+
+def _check_sinks(case: Case) -> None:
+    """A reinsert region must leave room for the largest body (clear of every wall at some point of a
+    50 × 50 grid over it) and must not meet its own sink's region."""
+    from .sinks import clear_of_walls
+
+    largest = max(b.shape.bounding_radius for b in case.bodies)
+    for k, sink in enumerate(case.sinks):
+        if sink.reinsert_region is None:
+            continue
+        x0, y0, x1, y1 = sink.reinsert_region
+        sx0, sy0, sx1, sy1 = sink.region
+        if x0 <= sx1 and sx0 <= x1 and y0 <= sy1 and sy0 <= y1:
+            raise CaseError(case.path, f"sinks[{k}].reinsert_region",
+                            f"{list(sink.reinsert_region)} meets the sink's region {list(sink.region)}: a "
+                            "reinserted body would leave again")
+        grid = np.stack(np.meshgrid(np.linspace(x0, x1, 50), np.linspace(y0, y1, 50)), -1).reshape(-1, 2)
+        if not clear_of_walls(case, grid, largest).any():
+            raise CaseError(case.path, f"sinks[{k}].reinsert_region",
+                            f"{list(sink.reinsert_region)} has no place for the largest body (bounding "
+                            f"radius {largest:.3g} m) clear of the walls: enlarge it or move it")
 
 
 def _check_pairs(case: Case) -> None:
