@@ -93,18 +93,21 @@ class Sinks:
         x0, y0, x1, y1 = self.case.sinks[k].reinsert_region
         r = abs(system.radius[i])
         tries = self.rng.uniform((x0, y0), (x1, y1), size=(TRIES, 2))
-        free = clear_of_walls(self.case, tries, r)
-        others = np.flatnonzero(system.radius >= 0.0)
-        for m in np.flatnonzero(free).tolist():
-            gap = np.hypot(*(s.pos[others] - tries[m]).T) - system.radius[others]
-            if np.all(gap > r):
-                system.radius[i] = r
-                before = self._energy(i)
-                s.pos[i] = tries[m]
-                self.injected += self._energy(i) - before
-                self._rest(i)
-                return True
-        return False
+        tries = tries[clear_of_walls(self.case, tries, r)]
+        reach = r + np.abs(system.radius).max()
+        near = np.flatnonzero((system.radius >= 0.0) & (s.pos[:, 0] > x0 - reach) & (s.pos[:, 0] < x1 + reach)
+                              & (s.pos[:, 1] > y0 - reach) & (s.pos[:, 1] < y1 + reach))
+        gap = np.hypot(s.pos[near, 0][None] - tries[:, :1], s.pos[near, 1][None] - tries[:, 1:]) \
+            - system.radius[near][None]
+        free = np.flatnonzero(np.all(gap > r, axis=1))
+        if not len(free):
+            return False
+        system.radius[i] = r
+        before = self._energy(i)
+        s.pos[i] = tries[free[0]]
+        self.injected += self._energy(i) - before
+        self._rest(i)
+        return True
 
     def outflow(self) -> np.ndarray:
         """(m, 3) rows (t, body, mass) of every exit, in time order."""

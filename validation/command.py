@@ -28,7 +28,7 @@ from edem.errors import EdemError
 from edem.safety import check_out
 from edem.timestep import default_dt
 
-from . import ensembles, families, frontier, gold, mass_models, metrics, report
+from . import ensembles, families, frontier, gold, mass_models, metrics, report, silo
 from .catalog import CASES_DIR, mass_case_paths, seed_case_paths
 from .compare import FAILING, Row, judge, load_tolerances
 from .revision import revision
@@ -64,6 +64,7 @@ class Plan:
     quick: bool
     levelset: str | None = None  # the label of the yade-levelset engine when it runs
     ensembles: list = field(default_factory=list)  # the mass models' ensembles (never in --quick)
+    silo: list = field(default_factory=list)  # the silo family's (Silo, case, engine) runs
 
 
 @dataclass
@@ -79,6 +80,11 @@ class Evaluation:
     header: dict
     ensembles: list = field(default_factory=list)  # an ensembles.Comparison per ensemble and metric
     frontier: list = field(default_factory=list)  # a frontier.Point per run of the accuracy–cost frontier
+    silo: object = None  # the silo family's silo.Result
+
+    @property
+    def silo_rows(self) -> list[Row]:
+        return self.silo.rows if self.silo else []
 
     @property
     def ensemble_rows(self) -> list[Row]:
@@ -144,7 +150,9 @@ def plan_run(args) -> Plan:
     names = {parse_engine(e)[0]: e for e in engines}
     levelset = names.get("yade-levelset")
     ensemble_plan = [] if args.quick else ensembles.plan(mass_cases, names)
-    jobs = ensembles.jobs(ensemble_plan)
+    silo_runs = silo.plan(names, args.quick) if "edem" in names and args.cases == "*" else []
+    jobs = [Job(case, engine, ()) for _, case, engine in silo_runs]  # the longest runs first
+    jobs += ensembles.jobs(ensemble_plan)
     jobs += [Job(c, "edem", ()) for c in sorted(mass_cases, key=_body_steps, reverse=True)]
     rows = []
     for case in cases:
@@ -174,7 +182,7 @@ def plan_run(args) -> Plan:
     jobs += frontier.jobs(seed, names, args.quick)
     tolerances.check_coverage([r for r in rows if checked(tolerances, r[2])])
     return Plan(cases, mass_cases, engines, _unique(jobs), tolerances, rows, chosen, family_jobs, tilt_cases,
-                workers, out, args.quick, levelset, ensemble_plan)
+                workers, out, args.quick, levelset, ensemble_plan, silo_runs)
 
 
 def checked(tolerances, engine: str) -> bool:
@@ -405,7 +413,8 @@ def header(plan, outcomes) -> dict:
 def evaluate(plan: Plan, results, scale: float) -> Evaluation:
     """Metrics, rows, mass-model rows, families and claims from the runs' outcomes."""
     outcomes = {o.job.key: o for o in results}
-    mass = {c.name for c in plan.mass_cases} | {c.name for ens in plan.ensembles for c in ens.cases}
+    mass = {c.name for c in plan.mass_cases} | {c.name for ens in plan.ensembles for c in ens.cases} | \
+        {case.name for _, case, _ in plan.silo}
     measured = {key: metrics.extract(o.job.case, o.result, o.job.groups,
                                      closed_form_only=key[1] == "analytic")
                 for key, o in outcomes.items() if o.status == "ok" and key[0] not in mass}
@@ -425,7 +434,8 @@ def evaluate(plan: Plan, results, scale: float) -> Evaluation:
     return Evaluation(plan, outcomes, measured, rows, _mass_rows(plan, outcomes),
                       _family_results(plan, outcomes, measured, refs), _claims(plan, measured), curves,
                       header(plan, outcomes), ensembles.compare(plan.ensembles, outcomes),
-                      frontier.evaluate(plan, outcomes, measured, refs))
+                      frontier.evaluate(plan, outcomes, measured, refs),
+                      silo.evaluate(plan.silo, outcomes) if plan.silo else None)
 
 
 def _fmt(v) -> str:
@@ -449,6 +459,9 @@ def failures(ev: Evaluation) -> list[str]:
     for r in ev.ensemble_rows:
         if r.status in FAILING:
             lines.append(f"{r.status.upper()} ensemble {r.case} {r.metric} [{r.engine}]: {r.message}")
+    for r in ev.silo_rows:
+        if r.status in FAILING:
+            lines.append(f"{r.status.upper()} silo {r.case} {r.metric} [{r.engine}]: {r.message}")
     for f in ev.family_results:
         if f.status in FAILING:
             lines.append(f"{f.status.upper()} convergence {f.family.name}: {f.message}")
@@ -460,7 +473,7 @@ def failures(ev: Evaluation) -> list[str]:
 
 def summary(ev: Evaluation) -> dict[str, int]:
     counts: dict[str, int] = {}
-    for status in [r.status for r in ev.rows + ev.mass_rows + ev.ensemble_rows] + \
+    for status in [r.status for r in ev.rows + ev.mass_rows + ev.ensemble_rows + ev.silo_rows] + \
             [f.status for f in ev.family_results] + [c["status"] for c in ev.claims]:
         counts[status] = counts.get(status, 0) + 1
     return counts

@@ -206,9 +206,12 @@ FAMILIES = (
                "the contact falls in a step (1.6e-5 at T_c/200)"),
     _dt_family("edem-dt-turning", "the ellipse at 30°, turning in contact", first_impact, 1.0, 0.8,
                "NOT second order (issue 11, open): the tilted ellipse turns during the contact and an O(dt) "
-               "error of the rotation's coupling is left, fitted 1.1 (about 1e-5 of v0 at T_c/50; its source "
-               "is not found). This check pins what is measured, so that a change of it shows; the flat "
-               "family (edem-dt) checks the second order. Reference and gravity as there"),
+               "error is left, fitted 1.1 (about 1e-5 of v0 at T_c/50). Located, not removed: it depends on "
+               "where in a step the contact starts (its spread over 4 start phases falls as dt: 3.6e-5, "
+               "1.9e-5, 0.7e-5 of v0 at T_c/50, 100, 200), with either damping mass, and is gone at e = 1: "
+               "the damped contact's start or end in a step, where the lever arm turns. This check pins what "
+               "is measured, so that a change of it shows; the flat family (edem-dt) checks the second "
+               "order. Reference and gravity as there"),
     Family("edem-k", "the core: stiffness k_n at dt = T_c/500", "edem", "k_n (N/m per m)",
            (1e6, 3e6, 1e7, 3e7, 1e8), first_impact, lambda base, k: ("edem", _stiffer(base, k)),
            lambda k: 1.0 / k, "1/k_n", "impact1_omega", 0.5, 0.3, "analytic",

@@ -191,3 +191,38 @@ def frontier(points: list, path: Path) -> Path:
     ax.set_title("accuracy–cost frontier (lower left is better)", fontsize=10)
     ax.legend(fontsize=7)
     return _save(fig, path)
+
+
+def silo(result, path: Path) -> Path:
+    """Discharge rate W against D − k d (k of the 3/2 fit), log-log: each engine's and shape's runs with
+    their standard errors, the 3/2 fit and the free fit; W/√g d^{3/2} ρ_p on the right axis's scale."""
+    from .silo import DIAMETER
+
+    fig = Figure(figsize=(8, 5.5), layout="constrained")
+    ax = fig.subplots()
+    k = result.fits["grain"][1] if "grain" in result.fits else 2.0
+    groups: dict = {}
+    for silo, engine, got, status, _ in result.runs:
+        if got is not None and not silo.offset and status == "ok":
+            groups.setdefault((silo.shape, engine), []).append((silo.d_over, got.rate, got.se))
+    for n, ((shape, engine), runs) in enumerate(sorted(groups.items())):
+        x, w, se = np.array(sorted(runs)).T
+        ax.errorbar(x - k, w, yerr=se, fmt="os^v"[n % 4], ms=5, capsize=2,
+                    label=f"{engine}: {'discs' if shape == 'circle' else 'ellipses a/b = 2'}")
+    if "grain" in result.fits:
+        c, k, _, _, rho = result.fits["grain"]
+        grid = np.linspace(max(0.5, min(r[0] for runs in groups.values() for r in runs) - k - 0.5), 20.0, 50)
+        ax.plot(grid, c * rho * np.sqrt(9.81) * DIAMETER ** 1.5 * grid ** 1.5, "-", color="k", lw=1,
+                label=f"W = C ρ_p √g (D − k d)^3/2: C = {c:.3f}, k = {k:.2f}")
+    if "free" in result.fits:
+        a, k_free, n_free, _, _ = result.fits["free"]
+        grid = np.linspace(3.0, 20.0, 50)
+        ax.plot(grid + k_free - k, a * grid ** n_free, ":", color="grey", lw=1,
+                label=f"free fit: n = {n_free:.2f}, k = {k_free:.2f}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(f"(D − k d)/d, k = {k:.2f}")
+    ax.set_ylabel("discharge rate W (kg/s per m)")
+    ax.set_title("2D flat-bottomed silo: Beverloo's law", fontsize=10)
+    ax.legend(fontsize=7)
+    return _save(fig, path)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from edem.safety import staged
 
-from . import animate, ensembles, families, frontier, plots
+from . import animate, ensembles, families, frontier, plots, silo
 from .document import STATUSES, Cell, Doc, slug
 from .make_mass_cases import ENSEMBLE_BODIES, ENSEMBLE_SEEDS
 from .metrics import METRICS
@@ -469,7 +469,7 @@ def _write_csvs(ev, folder: Path):
            _repr(r.abs_error), _repr(r.rel_error),
            *((t.rtol, t.atol, t.bias, r.scale, r.status, t.status or "", t.reason) if (t := r.tolerance)
              else ("", "", "", r.scale, r.status, "", "")), r.message]
-          for r in ev.rows + ev.mass_rows + ev.ensemble_rows])
+          for r in ev.rows + ev.mass_rows + ev.ensemble_rows + ev.silo_rows])
     _csv(folder / "claims.csv", ["claim", "engine", "verdict", "status", "measured"],
          [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
     _csv(folder / "convergence.csv",
@@ -479,6 +479,44 @@ def _write_csvs(ev, folder: Path):
            res.reference, r["error"], r["status"], res.order, res.family.expected_order, res.extrapolated,
            res.status]
           for res in ev.family_results for r in res.rows])
+
+
+def _silo(doc: Doc, ev, plot_dir: Path):
+    """The silo family: each run's discharge rate, the Beverloo fits beside the published values, the plot."""
+    result = ev.silo
+    if result is None:
+        return
+    doc.h(2, "Silo discharge: Beverloo's law")
+    doc.p("A flat-bottomed 2D silo of polydisperse discs (±10 %, d = "
+          f"{silo.DIAMETER * 1e3:g} mm, μ = 0.5, e = 0.5, k_n = 1e6 N/m per m), width max(2.5 D, D + 30 d) "
+          f"and fill {silo.FILL:g} widths (Mankoc et al. 2007's rules for a rate independent of both), every "
+          "grain that leaves put back at rest above the fill. W: the outflow record's mass rate over "
+          f"{silo.WINDOWS} windows after a {silo.TRANSIENT:g} s transient, mean ± standard error. "
+          "References: Beverloo's exponent 3/2; k and C of Staron, Lagrée & Popinet (EPJE 37:5, 2014: "
+          "rigid discs, μ = 0.5, C = 1.22, k = 2.17) and Bhateja (2017: C ≈ 1.2–1.5 by the density used); "
+          f"the disc silo in {silo.REFERENCE} with the same law (within {silo.AGREE:.0%} or "
+          f"{silo.SIGMAS:g} combined standard errors). The equal-area ellipses (a/b = 2) are measured "
+          "against the discs (no published 2D rate to check them against; Tang & Behringer 2016: aligned "
+          "elongated grains arch and clog more).")
+    path = plots.silo(result, plot_dir / "silo.png")
+    doc.img(path, "discharge rate against D − k d")
+    doc.table(["run", "shape", "D/d", "engine", "W (kg/s/m)", "s.e.", "grains measured", "status", "note"],
+              [[s.name, s.shape, s.d_over, engine, _g(got.rate if got else None, 4),
+                _g(got.se if got else None, 2), got.exits if got else "—", status, message]
+               for s, engine, got, status, message in result.runs])
+    fits = []
+    if "free" in result.fits:
+        a, k, n, sk, sn = result.fits["free"]
+        fits.append(["W = A (D − k d)^n, all free", f"{n:.3f} ± {sn:.3f}", f"{k:.2f} ± {sk:.2f}", "—", "—"])
+    for label in ("grain", "bulk"):
+        if label in result.fits:
+            c, k, sc, sk, rho = result.fits[label]
+            fits.append([f"W = C ρ √g (D − k d)^3/2, ρ = {'ρ_p' if label == 'grain' else 'φ ρ_p'}", "3/2",
+                         f"{k:.2f} ± {sk:.2f}", f"{c:.3f} ± {sc:.3f}", f"{rho:.4g}"])
+    for source, c, k in silo.PUBLISHED:
+        fits.append([source, "3/2", _g(k, 3) if k else "—", str(c), "—"])
+    doc.table(["fit or source", "exponent n", "k (d)", "C", "ρ (kg/m³)"], fits)
+    doc.table(["case"] + ROW_HEAD, [[r.case] + _row_cells(r) for r in result.rows])
 
 
 def build(ev, folder: Path, counts: dict, failed: list[str]) -> Doc:
@@ -496,6 +534,7 @@ def build(ev, folder: Path, counts: dict, failed: list[str]) -> Doc:
     _cases(doc, ev, plot_dir, animations)
     _mass_models(doc, ev, plot_dir)
     _ensembles(doc, ev)
+    _silo(doc, ev, plot_dir)
     _frontier(doc, ev, plot_dir)
     _tilt(doc, ev, plot_dir)
     _convergence(doc, ev, plot_dir)
