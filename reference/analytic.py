@@ -23,6 +23,7 @@ from edem.output import RunResult, TrajectoryRecorder, final_states
 from edem.restitution import clipped_duration, damping_ratio
 from edem.shapes import CIRCLE, RECTANGLE, rectangle_corners, support, support_point
 
+from .engines import refuse_segments_and_sinks
 from .impact_theory import pair_impact, wall_impact
 
 ENGINE = "analytic"
@@ -39,6 +40,8 @@ the search for the next contact starts this fraction of the duration after the i
 def run(case) -> RunResult:
     """The case's first impact in closed form and the ballistic flight up to the next contact (or the end)."""
     started = time.perf_counter()
+    refuse_segments_and_sinks("analytic", case, "the closed forms find contacts on infinite lines (a "
+                              "segment's ends and its far face would need contact tests of their own)")
     n = len(case.bodies)
     if n > 2:
         raise EngineRefusal(f"analytic: {n} bodies; the closed forms cover one body on walls or two bodies")

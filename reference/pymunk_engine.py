@@ -4,8 +4,15 @@ Shapes: a circle is a ``pymunk.Circle``; a rectangle a 2a × 2b ``pymunk.Poly`` 
 (N = ``resolution``) with its vertices on the ellipse at equal parametric angles, (a cos t_i, b sin t_i) with
 t_i = 2π(i + ½)/N in the body frame (inscribed: area (N/2)·a·b·sin(2π/N)). The half-step offset keeps vertices
 off the axes, so tips meet face to face in a head-on collision; for N divisible by 4 each axis end is an edge.
-Each wall is a static box 2L long and L deep (L = 1000 × the case's extent) whose face lies on the wall line,
-so nothing tunnels through it.
+Each infinite wall is a static box 2L long and L deep (L = 1000 × the case's extent) whose face lies on the
+wall line, so nothing tunnels through it; a segment wall is a static ``pymunk.Segment`` of radius 0 from its
+start to its end (both faces act; pymunk's segment collides as a capsule, so its ends are rounded with radius
+0, like the core's), with the same restitution and friction as the other walls.
+
+Sinks: after each step, a body whose centre is in a sink's region is recorded (t, body, its mass) and taken
+out of the space at rest, where it left (the core's rule, :mod:`edem.sinks`); with a reinsert region it is
+put back at rest at a free random place of it (:func:`edem_reference.free_place.free_place`), or waits out of
+the space and is tried again after every later step.
 
 Mass and moment of inertia are the true 2D body's (``case.bodies[k].mass``, ``.inertia``); with
 ``own_mass=True`` they are the pymunk shape's: density × its area, and pymunk's moment_for_circle/_poly
@@ -18,6 +25,7 @@ no counterpart: pymunk resolves contacts with impulses (docs/engines/pymunk.md).
 from __future__ import annotations
 
 import math
+import random
 import time
 from dataclasses import dataclass, field
 
@@ -28,7 +36,10 @@ from edem.errors import EngineMissing, EngineRefusal, SimulationBlowUp
 from edem.guards import Progress
 from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
 from edem.shapes import CIRCLE, ELLIPSE, RECTANGLE
+from edem.sinks import SEED, TRIES
 from edem.timestep import default_dt
+
+from .free_place import free_place, wall_tuples
 
 ITERATIONS = 30
 """Fewest solver sweeps per step; pymunk's default 10 leaves frictional impacts unconverged (docs/engines)."""
@@ -59,13 +70,14 @@ def ellipse_vertices(a: float, b: float, n: int) -> list[tuple[float, float]]:
 
 
 def case_extent(case) -> float:
-    """Diagonal (m) of the box holding every body's bounding circle and every wall's point."""
+    """Diagonal (m) of the box holding every body's bounding circle and every wall's point (and end)."""
     lo, hi = np.array([np.inf, np.inf]), np.array([-np.inf, -np.inf])
     for body in case.bodies:
         r = body.shape.bounding_radius
         lo, hi = np.minimum(lo, np.subtract(body.position, r)), np.maximum(hi, np.add(body.position, r))
     for wall in case.walls:
-        lo, hi = np.minimum(lo, wall.point), np.maximum(hi, wall.point)
+        for point in (wall.point, wall.end if wall.is_segment else wall.point):
+            lo, hi = np.minimum(lo, point), np.maximum(hi, point)
     return float(np.hypot(*(hi - lo)))
 
 
@@ -75,6 +87,7 @@ class Model:
 
     space: object
     bodies: list
+    shapes: list  # body k's shape
     owner: dict  # shape -> ("body", k) or ("wall", k)
     restitution: float
     friction: float
@@ -132,7 +145,7 @@ def build(case, resolution: int = 64, own_mass: bool = False, iterations: int | 
     space.damping = 1.0
     space.iterations = default_iterations(resolution) if iterations is None else iterations
     space.sleep_time_threshold = math.inf
-    owner, bodies = {}, []
+    owner, bodies, shapes = {}, [], []
     for k, spec in enumerate(case.bodies):
         body = pymunk.Body()
         shape = _shape(pymunk, body, spec, resolution)
@@ -142,19 +155,68 @@ def build(case, resolution: int = 64, own_mass: bool = False, iterations: int | 
         space.add(body, shape)
         owner[shape] = ("body", k)
         bodies.append(body)
+        shapes.append(shape)
     half = WALL_SCALE * case_extent(case)
     for w, wall in enumerate(case.walls):
+        if wall.is_segment:
+            shape = pymunk.Segment(space.static_body, wall.point, wall.end, 0.0)
+            space.add(shape)
+            owner[shape] = ("wall", w)
+            continue
         anchor = pymunk.Body(body_type=pymunk.Body.STATIC)
         anchor.position = wall.point
         anchor.angle = math.atan2(-wall.normal[0], wall.normal[1])  # the local +y axis along the normal
         shape = pymunk.Poly(anchor, [(-half, -half), (half, -half), (half, 0.0), (-half, 0.0)])
         space.add(anchor, shape)
         owner[shape] = ("wall", w)
-    model = Model(space=space, bodies=bodies, owner=owner, restitution=case.contact.restitution,
-                  friction=case.contact.friction, wall_half_length=half,
+    model = Model(space=space, bodies=bodies, shapes=shapes, owner=owner,
+                  restitution=case.contact.restitution, friction=case.contact.friction, wall_half_length=half,
                   wall_friction=[case.wall_friction(w) for w in range(len(case.walls))])
     space.on_collision(pre_solve=_pre_solve, data=model)
     return model
+
+
+class Sinks:
+    """A pymunk model's sinks: the exits (:attr:`rows`) and the bodies waiting for a free place."""
+
+    def __init__(self, case, model: Model):
+        self.case, self.model = case, model
+        self.rng = random.Random(SEED)
+        self.walls = wall_tuples(case)
+        self.radius = [b.shape.bounding_radius for b in case.bodies]
+        self.active = [True] * len(case.bodies)
+        self.rows: list[tuple[float, int, float]] = []
+        self.waiting: list[tuple[int, int]] = []  # (body, sink)
+
+    def apply(self, t: float) -> None:
+        """Take out every body whose centre is in a sink's region, put back those that can be."""
+        for k, sink in enumerate(self.case.sinks):
+            x0, y0, x1, y1 = sink.region
+            for i, body in enumerate(self.model.bodies):
+                if self.active[i] and x0 <= body.position.x <= x1 and y0 <= body.position.y <= y1:
+                    self.rows.append((t, i, body.mass))
+                    self.model.space.remove(body, self.model.shapes[i])
+                    body.velocity, body.angular_velocity = (0.0, 0.0), 0.0
+                    self.active[i] = False
+                    if sink.reinsert_region is not None:
+                        self.waiting.append((i, k))
+        self.waiting = [(i, k) for i, k in self.waiting if not self._reinsert(i, k)]
+
+    def _reinsert(self, i: int, k: int) -> bool:
+        others = [(b.position.x, b.position.y, self.radius[j]) for j, b in enumerate(self.model.bodies)
+                  if self.active[j]]
+        place = free_place(self.rng, self.case.sinks[k].reinsert_region, self.radius[i], self.walls, others,
+                           TRIES)
+        if place is None:
+            return False
+        body = self.model.bodies[i]
+        body.position, body.velocity, body.angular_velocity = place, (0.0, 0.0), 0.0
+        self.model.space.add(body, self.model.shapes[i])
+        self.active[i] = True
+        return True
+
+    def outflow(self) -> np.ndarray:
+        return np.array(self.rows, dtype=float).reshape(-1, 3)
 
 
 def _check(t: float, values: np.ndarray) -> None:
@@ -191,7 +253,13 @@ def _parameters(case, model: Model, resolution: int, own_mass: bool, dt: float, 
         "collision_bias": model.space.collision_bias,
         "damping": model.space.damping,
         "sleeping": "off",
-        "walls": "static box per wall, face on the wall line",
+        "walls": [f"pymunk.Segment {list(w.point)} to {list(w.end)}, radius 0 (both faces, rounded ends)"
+                  if w.is_segment else "static box, face on the wall line" for w in case.walls],
+        "sinks": [{"region": list(s.region), "reinsert_region": None if s.reinsert_region is None
+                   else list(s.reinsert_region)} for s in case.sinks],
+        "sink_rule": ("after every step: a centre in a region leaves the space at rest (recorded t, body, "
+                      f"mass); reinserted at rest at a free place (random.Random({SEED}), {TRIES} draws per "
+                      "try; bounding circles clear of bodies and walls), else tried after every later step"),
         "wall_half_length": model.wall_half_length,
         "pymunk_version": pymunk.version,
         "chipmunk_version": pymunk.chipmunk_version,
@@ -212,11 +280,14 @@ def run(case, resolution: int = 64, own_mass: bool = False, iterations: int | No
     impacts = ImpactRecorder(state[:, 3:])
     t = 0.0
     progress = Progress(steps, len(case.bodies), dt)
+    sinks = Sinks(case, model) if case.sinks else None
     for i in range(1, steps + 1):
         model.touching = set()
         model.space.step(dt)
         progress.update(i)
         t = i * dt
+        if sinks:
+            sinks.apply(t)
         velocities = model.velocities()
         _check(t, velocities)
         impacts.step(t, velocities, model.touching)
@@ -231,4 +302,5 @@ def run(case, resolution: int = 64, own_mass: bool = False, iterations: int | No
                      steps=steps, wall_time_s=time.perf_counter() - start,
                      trajectory=trajectory.finish(t, state), impacts=impacts.finish(),
                      final=final_states(state),
-                     parameters=_parameters(case, model, resolution, own_mass, dt, pymunk))
+                     parameters=_parameters(case, model, resolution, own_mass, dt, pymunk),
+                     outflow=sinks.outflow() if sinks else None)

@@ -36,7 +36,9 @@ from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_sta
 from edem.restitution import damping_ratio
 from edem.safety import owned_prefix, run_child
 from edem.shapes import CIRCLE, ELLIPSE
+from edem.sinks import SEED, TRIES
 
+from .free_place import wall_clearance, wall_tuples
 from .yade_worker import EXIT_NO_YADE
 
 DEBIAN_PYTHON = "/usr/bin/python3"
@@ -95,8 +97,28 @@ def clump_spheres(body, n: int) -> list[tuple[float, float, float]]:
     return rectangle_spheres(s.a, s.b, n)
 
 
-def wall_arguments(k: int, wall) -> dict:
-    """``utils.wall`` position, axis and sense for an axis-aligned case wall; EngineRefusal for any other."""
+FACET_HEIGHT = 4.0
+"""A segment facet's reach out of the plane, ± this many times the largest body reach (segment_facet)."""
+
+
+def segment_facet(wall, height: float) -> dict:
+    """A segment wall as one fixed ``utils.facet`` triangle: vertices (A, z = +H), (A, z = −H), (B, z = 0).
+
+    Its cut by the plane z = 0, where the sphere centres stay, is exactly AB; Ig2_Facet_Sphere_ScGeom acts
+    on a centre that projects inside the triangle through the face (both sides), else through the nearest
+    edge or vertex: beyond A the vertical edge through A, beyond B the vertex B, so both ends are rounded
+    (radius 0) like the core's. One triangle has no internal edge in the plane (a rectangle of two would have
+    its diagonal crossing z = 0: a second contact there). H only has to keep the triangle non-degenerate."""
+    (x0, y0), (x1, y1) = wall.point, wall.end
+    return {"facet": [[x0, y0, height], [x0, y0, -height], [x1, y1, 0.0]],
+            "segment": [list(wall.point), list(wall.end)]}
+
+
+def wall_arguments(k: int, wall, height: float = 1.0) -> dict:
+    """``utils.wall`` position, axis and sense for an axis-aligned case wall, a segment's facet
+    (:func:`segment_facet`, ``height`` its H); EngineRefusal for any other."""
+    if wall.is_segment:
+        return segment_facet(wall, height)
     nx, ny = wall.normal
     for axis, (along, across) in enumerate(((nx, ny), (ny, nx))):
         if abs(across) < 1e-12 and abs(abs(along) - 1.0) < 1e-12:
@@ -112,11 +134,11 @@ def check_overlaps(case, spheres: list[list[tuple[float, float, float]]]) -> Non
         c, s = math.cos(body.angle), math.sin(body.angle)
         x, y = body.position
         placed.append([(x + c * u - s * v, y + s * u + c * v, r) for u, v, r in group])
+    walls = wall_tuples(case)
     for k, body in enumerate(case.bodies):
         tol = OVERLAP_TOLERANCE * min(body.shape.a, body.shape.b)
-        for w, wall in enumerate(case.walls):
-            depth = max(r - ((x - wall.point[0]) * wall.normal[0] + (y - wall.point[1]) * wall.normal[1])
-                        for x, y, r in placed[k])
+        for w, wall in enumerate(walls):
+            depth = max(r - wall_clearance(x, y, wall) for x, y, r in placed[k])
             if depth > tol:
                 raise EngineRefusal(f"body {k}'s spheres start {depth:.3g} m inside wall {w} (the core's "
                                     f"{body.shape.kind} does not; tolerance {tol:.3g} m)")
@@ -153,13 +175,15 @@ def run_yade(case, name: str, resolution: int | None, spheres, *, own_mass: bool
     ``extra_engine`` (testing hook) names a YADE class the worker appends to ``O.engines``.
     """
     label = engine_label(name, resolution)
-    walls = [wall_arguments(k, w) for k, w in enumerate(case.walls)]
+    reach = [max(math.hypot(u, v) + r for u, v, r in group) for group in spheres]
+    walls = [wall_arguments(k, w, FACET_HEIGHT * max(reach)) for k, w in enumerate(case.walls)]
     check_overlaps(case, spheres)
     spec = yade_spec(case, walls, python, yade_py, extra_engine)
     spec["own_mass"] = own_mass
     spec["bodies"] = [{"spheres": group, "mass": b.mass, "inertia": b.inertia, "density": b.density,
                        "position": list(b.position), "angle": b.angle, "velocity": list(b.velocity),
-                       "spin": b.spin} for b, group in zip(case.bodies, spheres, strict=True)]
+                       "spin": b.spin, "reach": r}
+                      for b, group, r in zip(case.bodies, spheres, reach, strict=True)]
     materials = material_dashpots(case, spec)
     if resolution is None:
         model = "each body one sphere: a circle itself, an ellipse or a rectangle its equal-area circle"
@@ -197,6 +221,9 @@ def yade_spec(case, walls: list[dict], python: str, yade_py: str, extra_engine: 
         "contact": {"kn": case.contact.stiffness, "ks": case.contact.tangential_stiffness,
                     "zeta": damping_ratio(case.contact.restitution), "friction": case.contact.friction},
         "walls": [dict(w, friction=case.wall_friction(k)) for k, w in enumerate(walls)],
+        "sinks": [{"region": list(s.region), "reinsert_region": None if s.reinsert_region is None
+                   else list(s.reinsert_region)} for s in case.sinks],
+        "free_walls": wall_tuples(case), "seed": SEED, "tries": TRIES,
     }
 
 
@@ -270,6 +297,8 @@ def recorded(case, label: str, out: dict):
 def _wall_body(wall: dict) -> dict:
     """What a wall of the spec became in YADE: ``utils.wall``'s arguments, or an inclined wall's fixed
     level-set box (reference/yade_levelset.py)."""
+    if "facet" in wall:
+        return {"utils.facet": {"vertices": wall["facet"], "segment": wall["segment"]}}
     if "levelset" not in wall:
         return {"utils.wall": {key: wall[key] for key in ("position", "axis", "sense")}}
     return {"levelset_box": {"centre": wall["position"], "angle": wall["angle"],
@@ -299,6 +328,17 @@ def run_spec(case, label: str, spec: dict, described, python: str, yade_py: str,
                    "frictionAngle": math.atan(w["friction"])} for k, w in enumerate(spec["walls"])],
         **described(out),
     }
+    outflow = None
+    if case.sinks:
+        outflow = np.array(out["outflow"], dtype=float).reshape(-1, 3)
+        parameters["sinks"] = spec["sinks"]
+        parameters["sink_rule"] = (
+            "a PyRunner after NewtonIntegrator, every step: a body whose centre is in a region is recorded "
+            "(t = the end of that step, body, mass) and parked at rest where it left (blockedDOFs xyzXYZ, "
+            "mask 0, its interactions erased; not O.bodies.erase, so that it can come back); with a "
+            f"reinsert region it is put back at rest (mask and blockedDOFs zXY restored, clump members "
+            f"moved with it) at a free place (random.Random({SEED}), {TRIES} draws per try; bounding "
+            "circles clear of bodies and walls), else tried again every later step")
     return RunResult(case=case.name, engine=label, engine_version=f"YADE {out['yade_version']}",
                      dt=out["dt"], steps=out["steps"], wall_time_s=wall_time, trajectory=trajectory,
-                     impacts=impacts, final=final, parameters=parameters)
+                     impacts=impacts, final=final, parameters=parameters, outflow=outflow)

@@ -23,6 +23,7 @@ from edem.errors import EngineRefusal
 from edem.output import RunResult
 from edem.shapes import CIRCLE, ELLIPSE, RECTANGLE
 
+from .engines import refuse_segments_and_sinks
 from .yade_engine import (
     DEBIAN_PYTHON,
     DEFAULT_TIMEOUT,
@@ -201,6 +202,9 @@ def run(case, resolution: int = DEFAULT_RESOLUTION, *, timeout: float = DEFAULT_
     if resolution < 1:
         raise EngineRefusal(f"yade-levelset: the resolution must be a positive number of grid steps per "
                             f"semi-minor axis, got {resolution}")
+    refuse_segments_and_sinks("yade-levelset", case, "YADE has no facet–level-set contact "
+                              "(Ig2_Facet_LevelSet); a segment would need a level-set box with rounded "
+                              "ends and both faces")
     walls = [wall_spec(k, w, case) for k, w in enumerate(case.walls)]
     spec = yade_spec(case, walls, python, yade_py, extra_engine)
     spec.update(model="levelset", damping_mass=case.contact.damping_mass, own_mass=False)

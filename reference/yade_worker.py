@@ -2,9 +2,10 @@
 
 Standalone on purpose: Debian's python3 has its own numpy and no edem, so this script imports neither and
 takes everything from the JSON that reference/yade_engine.py writes (bodies as spheres in their body frame,
-the mass and inertia to impose, walls as ``utils.wall`` arguments or, inclined, a fixed level-set box,
-kn, ks, ζ and friction). It writes the trajectory samples, the contact changes and the final state back as
-JSON. Exit status: 0 done,
+the mass and inertia to impose, walls as ``utils.wall`` arguments or, inclined, a fixed level-set box, or,
+a segment, one fixed ``utils.facet`` triangle, kn, ks, ζ and friction, the sinks). The one module it imports
+from its own folder is free_place (plain Python). It writes the trajectory samples, the contact changes, the
+final state and the sinks' exits back as JSON. Exit status: 0 done,
 ``EXIT_NO_YADE`` if YADE cannot be imported, 1 on any other error (traceback on stderr).
 
 Contact parameters come from the materials through YADE's series rule (a zero counts as absent): bodies and
@@ -19,8 +20,13 @@ force with the one the law gives with it. The same PyRunner records which bodies
 
 import json
 import math
+import os
+import random
 import sys
 import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # free_place, beside this file (python3 -I)
+from free_place import free_place  # noqa: E402 - plain Python, shared with the pymunk adapter
 
 EXIT_NO_YADE = 3
 CLUMP_DISCRETIZATION = 20
@@ -167,7 +173,10 @@ def build(spec, wrapper, utils, Vector3, Quaternion):
     for k, wall in enumerate(spec["walls"]):
         mat = sim.materials.append(wrapper.ViscElMat(kn=kn, cn=wall.get("cn", 0.0), ks=ks, cs=0.0,
                                                      frictionAngle=math.atan(wall["friction"])))
-        if "levelset" in wall:  # an inclined wall: a fixed level-set box
+        if "facet" in wall:  # a segment: one fixed triangle whose cut by z = 0 is the segment
+            wid = sim.bodies.append(utils.facet([Vector3(*v) for v in wall["facet"]], material=mat,
+                                                fixed=True))
+        elif "levelset" in wall:  # an inclined wall: a fixed level-set box
             wid = sim.bodies.append(level_set_body(wall, mat, wrapper, utils, Vector3, Quaternion, True)[0])
         else:
             x, y = wall["position"]
@@ -220,6 +229,75 @@ def build(spec, wrapper, utils, Vector3, Quaternion):
     return sim, bodies, body_of, wall_of, friction, info
 
 
+class SinkRunner:
+    """The PyRunner after NewtonIntegrator when the case has sinks: every step, a body whose centre is in a
+    sink's region is recorded (t at the end of the step, its case index, its mass) and parked at rest where
+    it left (all DOFs blocked, its members' mask 0 so that the collider pairs them with nothing, their
+    interactions erased); with a reinsert region it is put back at rest at a free place (free_place), its
+    clump members moved with it, or tried again every later step."""
+
+    def __init__(self, sim, spec, bodies, body_of, collider, Vector3):
+        self.sim, self.bodies, self.collider, self.Vector3 = sim, bodies, collider, Vector3
+        self.members = [[] for _ in bodies]
+        for mid, k in sorted(body_of.items()):
+            self.members[k].append(mid)
+        self.masks = [[sim.bodies[m].mask for m in group] for group in self.members]
+        self.reach = [b["reach"] for b in spec["bodies"]]
+        self.sinks, self.walls, self.tries = spec["sinks"], spec["free_walls"], spec["tries"]
+        self.rng = random.Random(spec["seed"])
+        self.active = [True] * len(bodies)
+        self.rows, self.waiting = [], []
+
+    def step(self):
+        t = self.sim.time + self.sim.dt  # O.time advances after the engines
+        for k, sink in enumerate(self.sinks):
+            x0, y0, x1, y1 = sink["region"]
+            for i, b in enumerate(self.bodies):
+                p = b.state.pos
+                if self.active[i] and x0 <= p[0] <= x1 and y0 <= p[1] <= y1:
+                    self.rows.append([t, i, b.state.mass])
+                    self.park(i)
+                    if sink["reinsert_region"] is not None:
+                        self.waiting.append((i, k))
+        self.waiting = [(i, k) for i, k in self.waiting if not self.reinsert(i, k)]
+
+    def rest(self, i):
+        zero = self.Vector3(0.0, 0.0, 0.0)
+        for state in [self.bodies[i].state] + [self.sim.bodies[m].state for m in self.members[i]]:
+            state.vel, state.angVel = zero, zero
+
+    def park(self, i):
+        self.active[i] = False
+        self.rest(i)
+        self.bodies[i].state.blockedDOFs = "xyzXYZ"
+        for m in self.members[i]:
+            member = self.sim.bodies[m]
+            member.mask = 0
+            for inter in member.intrs():
+                self.sim.interactions.erase(inter.id1, inter.id2)
+
+    def reinsert(self, i, k):
+        others = [(b.state.pos[0], b.state.pos[1], self.reach[j]) for j, b in enumerate(self.bodies)
+                  if self.active[j]]
+        place = free_place(self.rng, self.sinks[k]["reinsert_region"], self.reach[i], self.walls, others,
+                           self.tries)
+        if place is None:
+            return False
+        b = self.bodies[i]
+        shift = self.Vector3(place[0], place[1], 0.0) - b.state.pos
+        for m, mask in zip(self.members[i], self.masks[i], strict=True):
+            member = self.sim.bodies[m]
+            if member.id != b.id:  # a clump's members, which NewtonIntegrator would move only next step
+                member.state.pos = member.state.pos + shift
+            member.mask = mask
+        b.state.pos = b.state.pos + shift
+        b.state.blockedDOFs = "zXY"
+        self.rest(i)
+        self.active[i] = True
+        self.collider.doSort = True
+        return True
+
+
 def level_set_body(body, mat, wrapper, utils, Vector3, Quaternion, fixed=False):
     """A z-invariant 2D LevelSet body (``fixed``: not dynamic) from the grid and signed-distance field in
     ``body["levelset"]``, at its position and angle, and what the grid alone gives (area = volume / thickness
@@ -258,16 +336,23 @@ def simulate(spec, yade, wrapper, utils, Vector3, Quaternion):
                                                  verletDist=0.0)
         geometry = [wrapper.Ig2_LevelSet_LevelSet_ScGeom(), wrapper.Ig2_Wall_LevelSet_ScGeom()]
     else:
-        collider = wrapper.InsertionSortCollider([wrapper.Bo1_Sphere_Aabb(), wrapper.Bo1_Wall_Aabb()])
-        geometry = [wrapper.Ig2_Sphere_Sphere_ScGeom(), wrapper.Ig2_Wall_Sphere_ScGeom()]
+        collider = wrapper.InsertionSortCollider([wrapper.Bo1_Sphere_Aabb(), wrapper.Bo1_Wall_Aabb(),
+                                                  wrapper.Bo1_Facet_Aabb()])
+        geometry = [wrapper.Ig2_Sphere_Sphere_ScGeom(), wrapper.Ig2_Wall_Sphere_ScGeom(),
+                    wrapper.Ig2_Facet_Sphere_ScGeom()]
     engines = [
         wrapper.ForceResetter(),
         collider,
         wrapper.InteractionLoop(geometry, [wrapper.Ip2_ViscElMat_ViscElMat_ViscElPhys(frictAngle=angle)],
                                 [wrapper.Law2_ScGeom_ViscElPhys_Basic()]),
-        wrapper.PyRunner(command="edem_yade_step()", iterPeriod=hook_period),
+        wrapper.PyRunner(command="edem_yade_step()", iterPeriod=hook_period, initRun=True),
         wrapper.NewtonIntegrator(damping=0.0, gravity=Vector3(gx, gy, 0.0)),
     ]
+    sinks = None
+    if spec.get("sinks"):
+        sinks = SinkRunner(sim, spec, bodies, body_of, collider, Vector3)
+        __main__.edem_yade_sinks = sinks.step
+        engines.append(wrapper.PyRunner(command="edem_yade_sinks()", iterPeriod=1, initRun=True))
     if spec["extra_engine"]:
         engines.append(getattr(wrapper, spec["extra_engine"])())
     sim.engines = engines
@@ -283,7 +368,8 @@ def simulate(spec, yade, wrapper, utils, Vector3, Quaternion):
     return {"yade_version": yade.config.version, "dt": sim.dt, "steps": sim.iter, "time": sim.time,
             "run_s": run_s, "run_cpu_s": run_cpu_s, "samples": rec.samples, "events": rec.events,
             "initial_velocities": initial,
-            "final": rec.states(sim.time, rec.velocities()), "bodies": info, "cn_pairs": rec.cn_pairs}
+            "final": rec.states(sim.time, rec.velocities()), "bodies": info, "cn_pairs": rec.cn_pairs,
+            "outflow": sinks.rows if sinks else []}
 
 
 def main(argv):
