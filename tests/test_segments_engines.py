@@ -104,6 +104,40 @@ def test_disc_hits_a_segment_end_point():
         assert np.linalg.norm(measured["yade-circle", stiffness] - measured["edem", stiffness]) < 5e-3
 
 
+def spin_drop(wall_friction):
+    """A disc spinning at 50 rad/s hits the middle of a segment inclined at 30° head-on at 1 m/s, no
+    gravity; the contact law is frictionless, the segment's own friction ``wall_friction`` (None: none)."""
+    th = math.radians(30.0)
+    n, half = (-math.sin(th), math.cos(th)), 0.05
+    wall = {"start": [-half * math.cos(th), -half * math.sin(th)], "end": [half * math.cos(th),
+                                                                          half * math.sin(th)]}
+    if wall_friction is not None:
+        wall["friction"] = wall_friction
+    body = disc(n[0] * (R + 0.002), n[1] * (R + 0.002), -n[0], -n[1])
+    body["spin"] = 50.0
+    return disc_case("spin_drop", [wall], [body], 0.006, gravity=(0.0, 0.0))
+
+
+def test_a_segment_friction_override_acts_on_an_inclined_segment():
+    omega = {}
+    for wall_friction in (None, 0.5):
+        for spec in ["edem", *REFERENCES]:
+            result = run_engine(spec, spin_drop(wall_friction))
+            (impact,) = result.impacts
+            omega[spec, wall_friction] = impact["post"]["omega"]
+            print(f"segment friction {wall_friction}, {spec}: v⁺ = ({impact['post']['vx']:.5f}, "
+                  f"{impact['post']['vy']:.5f}), ω⁺ = {impact['post']['omega']:.4f} rad/s")
+    for spec in ["edem", *REFERENCES]:
+        assert omega[spec, None] == pytest.approx(50.0, abs=1e-9)  # the frictionless law: no torque
+    # μ_w = 0.5 sticks (the rigid friction impulse μ(1 + e)m v0 would change the slip by 2.7 m/s against
+    # ω r = 0.5 m/s): a rigid disc rolls away with ω r = v_t, ω⁺ = ω/3 (I = m r²/2)
+    assert omega["pymunk", 0.5] == pytest.approx(50.0 / 3.0, rel=1e-6)
+    # the core's and YADE's tangential spring overshoot rolling (−19 % measured, docs/engines.md); YADE's
+    # mid-overlap lever arm and first shear step differ from the core's by up to 2.7 % and 1.3 %
+    assert omega["yade-circle", 0.5] == pytest.approx(omega["edem", 0.5], rel=0.04)
+    assert omega["edem", 0.5] < 0.9 * 50.0 / 3.0
+
+
 SLOT = 0.025  # half-width of the slot between the two floor segments: two bodies abreast pass
 SINK = [-0.1, -0.3, 0.1, -0.05]
 REINSERT = [-0.05, 0.06, 0.05, 0.14]
