@@ -8,6 +8,10 @@
   side and ⌈S/r⌉ rows, centres evenly on [−(L − r), L − r] × [−(S − r), S − r] (so the clump touches all four
   sides; rows overlap rather than leave gaps).
 
+Walls: an axis-aligned infinite wall is a ``utils.wall``; a segment wall (any angle) one fixed
+``utils.facet`` triangle (:func:`segment_facet`); other walls are refused. Sinks run in the worker, a PyRunner
+every step; their exits come back as ``RunResult.outflow`` (docs/engines.md, "Segment walls and sinks").
+
 YADE runs in Debian's own python3 with its yade-double/py on ``sys.path`` (never the ``yade`` launcher, which
 opens network servers), in a subprocess with OMP_NUM_THREADS=1: :mod:`edem_reference.yade_worker` reads the
 case as JSON and writes its results as JSON in a temporary folder. Masses and moments of inertia are the true
@@ -114,10 +118,12 @@ def segment_facet(wall, height: float) -> dict:
             "segment": [list(wall.point), list(wall.end)]}
 
 
-def wall_arguments(k: int, wall, height: float = 1.0) -> dict:
+def wall_arguments(k: int, wall, height: float | None = None) -> dict:
     """``utils.wall`` position, axis and sense for an axis-aligned case wall, a segment's facet
-    (:func:`segment_facet`, ``height`` its H); EngineRefusal for any other."""
+    (:func:`segment_facet`, ``height`` its H, required then); EngineRefusal for any other."""
     if wall.is_segment:
+        if height is None:
+            raise ValueError(f"wall {k} is a segment: its facet needs a height")
         return segment_facet(wall, height)
     nx, ny = wall.normal
     for axis, (along, across) in enumerate(((nx, ny), (ny, nx))):
@@ -336,8 +342,8 @@ def run_spec(case, label: str, spec: dict, described, python: str, yade_py: str,
             "a PyRunner after NewtonIntegrator, every step: a body whose centre is in a region is recorded "
             "(t = the end of that step, body, mass) and parked at rest where it left (blockedDOFs xyzXYZ, "
             "mask 0, its interactions erased; not O.bodies.erase, so that it can come back); with a "
-            f"reinsert region it is put back at rest (mask and blockedDOFs zXY restored, clump members "
-            f"moved with it) at a free place (random.Random({SEED}), {TRIES} draws per try; bounding "
+            "reinsert region it is put back at rest (mask and blockedDOFs zXY restored, clump members "
+            "moved with it) at a free place (random.Random({SEED}), {TRIES} draws per try; bounding "
             "circles clear of bodies and walls), else tried again every later step")
     return RunResult(case=case.name, engine=label, engine_version=f"YADE {out['yade_version']}",
                      dt=out["dt"], steps=out["steps"], wall_time_s=wall_time, trajectory=trajectory,
