@@ -28,7 +28,7 @@ from edem.errors import EdemError
 from edem.safety import check_out
 from edem.timestep import default_dt
 
-from . import ensembles, families, frontier, gold, mass_models, metrics, report
+from . import chung_ooi, ensembles, families, frontier, gold, mass_models, metrics, report
 from .catalog import CASES_DIR, mass_case_paths, seed_case_paths
 from .compare import FAILING, Row, judge, load_tolerances
 from .revision import revision
@@ -64,6 +64,7 @@ class Plan:
     quick: bool
     levelset: str | None = None  # the label of the yade-levelset engine when it runs
     ensembles: list = field(default_factory=list)  # the mass models' ensembles (never in --quick)
+    chung_ooi: list = field(default_factory=list)  # the Chung & Ooi suite's points (chung_ooi.Point)
 
 
 @dataclass
@@ -79,11 +80,17 @@ class Evaluation:
     header: dict
     ensembles: list = field(default_factory=list)  # an ensembles.Comparison per ensemble and metric
     frontier: list = field(default_factory=list)  # a frontier.Point per run of the accuracy–cost frontier
+    suite: object = None  # the Chung & Ooi suite's chung_ooi.Suite, when it ran
 
     @property
     def ensemble_rows(self) -> list[Row]:
         """The ensembles' checks, one row per ensemble and metric."""
         return [c.row for c in self.ensembles]
+
+    @property
+    def suite_rows(self) -> list[Row]:
+        """The Chung & Ooi suite's checks, one row per point, metric, reference and engine."""
+        return self.suite.rows if self.suite is not None else []
 
     def case_results(self, name: str) -> dict:
         """Engine label -> RunResult of each run of case ``name`` that succeeded, in the chosen engines."""
@@ -96,12 +103,13 @@ def validated_case_paths() -> list[Path]:
     return sorted(seed_case_paths() + mass_case_paths())
 
 
-def _select_cases(pattern: str, quick: bool) -> tuple[list, list]:
-    """(seed cases, mass models) whose names match ``pattern``, within the --quick subset if ``quick``."""
+def _select_cases(pattern: str, quick: bool, others: bool = False) -> tuple[list, list]:
+    """(seed cases, mass models) whose names match ``pattern``, within the --quick subset if ``quick``;
+    none may match when ``others`` (the pattern selects cases of the Chung & Ooi suite)."""
     paths = validated_case_paths()
     chosen = [p for p in paths
               if fnmatch.fnmatchcase(p.stem, pattern) and (not quick or p.stem in QUICK_CASES)]
-    if not chosen:
+    if not chosen and not others:
         scope = " in the --quick subset" if quick else ""
         raise EdemError(f"--cases: {pattern!r} matches no validation case{scope} in {CASES_DIR} (known: "
                         f"{', '.join(p.stem for p in paths)})")
@@ -129,10 +137,11 @@ def plan_run(args) -> Plan:
         raise EdemError(f"--workers: must be at least 1, got {workers}")
     if not (math.isfinite(args.tolerance_scale) and args.tolerance_scale > 0):
         raise EdemError(f"--tolerance-scale: must be a positive number, got {args.tolerance_scale}")
-    cases, mass_cases = _select_cases(args.cases, args.quick)
+    suite = [p for p in chung_ooi.points(args.quick) if fnmatch.fnmatchcase(p.case.name, args.cases)]
+    cases, mass_cases = _select_cases(args.cases, args.quick, others=bool(suite))
     engines = _select_engines(args.engines)
     if "edem" not in engines:
-        if not cases:
+        if not cases and not suite:
             raise EdemError(f"--cases: {args.cases!r} matches only mass models, which run in the core alone, "
                             "and edem is not among --engines")
         mass_cases = []
@@ -172,9 +181,10 @@ def plan_run(args) -> Plan:
             jobs.append(Job(base, "analytic", fam.groups))
             family_jobs[fam.name]["reference"] = (base.name, "analytic")
     jobs += frontier.jobs(seed, names, args.quick)
+    jobs += chung_ooi.jobs(suite, engines)
     tolerances.check_coverage([r for r in rows if checked(tolerances, r[2])])
     return Plan(cases, mass_cases, engines, _unique(jobs), tolerances, rows, chosen, family_jobs, tilt_cases,
-                workers, out, args.quick, levelset, ensemble_plan)
+                workers, out, args.quick, levelset, ensemble_plan, suite)
 
 
 def checked(tolerances, engine: str) -> bool:
@@ -405,7 +415,8 @@ def header(plan, outcomes) -> dict:
 def evaluate(plan: Plan, results, scale: float) -> Evaluation:
     """Metrics, rows, mass-model rows, families and claims from the runs' outcomes."""
     outcomes = {o.job.key: o for o in results}
-    mass = {c.name for c in plan.mass_cases} | {c.name for ens in plan.ensembles for c in ens.cases}
+    mass = {c.name for c in plan.mass_cases} | {c.name for ens in plan.ensembles for c in ens.cases} | \
+        {p.case.name for p in plan.chung_ooi}
     measured = {key: metrics.extract(o.job.case, o.result, o.job.groups,
                                      closed_form_only=key[1] == "analytic")
                 for key, o in outcomes.items() if o.status == "ok" and key[0] not in mass}
@@ -425,7 +436,9 @@ def evaluate(plan: Plan, results, scale: float) -> Evaluation:
     return Evaluation(plan, outcomes, measured, rows, _mass_rows(plan, outcomes),
                       _family_results(plan, outcomes, measured, refs), _claims(plan, measured), curves,
                       header(plan, outcomes), ensembles.compare(plan.ensembles, outcomes),
-                      frontier.evaluate(plan, outcomes, measured, refs))
+                      frontier.evaluate(plan, outcomes, measured, refs),
+                      chung_ooi.evaluate(plan.chung_ooi, outcomes, plan.engines, scale) if plan.chung_ooi
+                      else None)
 
 
 def _fmt(v) -> str:
@@ -449,6 +462,13 @@ def failures(ev: Evaluation) -> list[str]:
     for r in ev.ensemble_rows:
         if r.status in FAILING:
             lines.append(f"{r.status.upper()} ensemble {r.case} {r.metric} [{r.engine}]: {r.message}")
+    for r in ev.suite_rows:
+        if r.status in FAILING:
+            tol = r.tolerance.describe(r.scale) if r.tolerance else ""
+            note = f": {r.message}" if r.message else ""
+            lines.append(f"{r.status.upper()} {r.case} {r.metric} [{r.engine}]: value {_fmt(r.value)} "
+                         f"{r.unit}, reference {_fmt(r.reference)} ({r.source}), "
+                         f"|error| {_fmt(r.abs_error)}, tolerance {tol}{note}")
     for f in ev.family_results:
         if f.status in FAILING:
             lines.append(f"{f.status.upper()} convergence {f.family.name}: {f.message}")
@@ -460,7 +480,7 @@ def failures(ev: Evaluation) -> list[str]:
 
 def summary(ev: Evaluation) -> dict[str, int]:
     counts: dict[str, int] = {}
-    for status in [r.status for r in ev.rows + ev.mass_rows + ev.ensemble_rows] + \
+    for status in [r.status for r in ev.rows + ev.mass_rows + ev.ensemble_rows + ev.suite_rows] + \
             [f.status for f in ev.family_results] + [c["status"] for c in ev.claims]:
         counts[status] = counts.get(status, 0) + 1
     return counts
@@ -473,7 +493,8 @@ def main(args) -> int:
     where = f"Dask at {args.dask_scheduler}" if args.dask_scheduler else f"{plan.workers} workers"
     print(f"edem validate: {len(plan.jobs)} runs ({len(plan.cases)} cases × {len(plan.engines)} engines, "
           f"{len(plan.mass_cases)} mass models, {len(plan.ensembles)} ensembles, {len(plan.families)} "
-          f"families, {len(plan.tilt_cases)} tilts) on {where}", flush=True)
+          f"families, {len(plan.tilt_cases)} tilts, {len(plan.chung_ooi)} Chung & Ooi points) on {where}",
+          flush=True)
     results = run_jobs(plan.jobs, plan.workers, args.dask_scheduler)
     ev = evaluate(plan, results, args.tolerance_scale)
     ev.header["wall_time_s"] = time.perf_counter() - start

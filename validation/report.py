@@ -17,7 +17,7 @@ from pathlib import Path
 
 from edem.safety import staged
 
-from . import animate, ensembles, families, frontier, plots
+from . import animate, chung_ooi, ensembles, families, frontier, plots
 from .document import STATUSES, Cell, Doc, slug
 from .make_mass_cases import ENSEMBLE_BODIES, ENSEMBLE_SEEDS
 from .metrics import METRICS
@@ -181,10 +181,16 @@ def _worst(statuses) -> str | None:
     return min(statuses, key=lambda s: SEVERITY.index(s) if s in SEVERITY else len(SEVERITY), default=None)
 
 
+SUITE = "Chung & Ooi impact suite"
+"""The section of the Chung & Ooi suite's cases."""
+
+
 def _sections(ev) -> dict[str, str]:
-    """The section of each case's name: its own, or the tilt sweep's for a tilted drop."""
+    """The section of each case's name: its own, the tilt sweep's for a tilted drop, the suite's for its
+    points."""
     out = {c.name: c.name for c in ev.plan.cases + ev.plan.mass_cases}
-    return out | {c.name: "Tilt sweep" for c in ev.plan.tilt_cases}
+    return out | {c.name: "Tilt sweep" for c in ev.plan.tilt_cases} | {p.case.name: SUITE
+                                                                        for p in ev.plan.chung_ooi}
 
 
 def _targets(ev) -> dict[str, str]:
@@ -234,7 +240,7 @@ def _matrix(doc: Doc, ev):
     """Case × engine: each cell the worst status of the case's checks in the engine, linked to the case."""
     section = _sections(ev)
     statuses: dict[tuple[str, str], list[str]] = {}
-    for r in ev.rows + ev.mass_rows:
+    for r in ev.rows + ev.mass_rows + ev.suite_rows:
         statuses.setdefault((section.get(r.case, r.case), r.engine), []).append(r.status)
     rows = []
     for name in dict.fromkeys(section.values()):
@@ -386,7 +392,7 @@ def _results(doc: Doc, ev):
     doc.h(2, "All results")
     doc.p("Every check (results.csv): type words into the box to filter the rows (all must match), click a "
           "column's head to sort by it.")
-    doc.table(["case"] + ROW_HEAD, [[r.case] + _row_cells(r) for r in ev.rows + ev.mass_rows],
+    doc.table(["case"] + ROW_HEAD, [[r.case] + _row_cells(r) for r in ev.rows + ev.mass_rows + ev.suite_rows],
               sortable="results")
 
 
@@ -450,6 +456,71 @@ def _convergence(doc: Doc, ev, plot_dir: Path):
         doc.img(plots.convergence(res, plot_dir / f"convergence_{fam.name}.png"), f"convergence {fam.name}")
 
 
+def _suite_table(rows: list, engines: list[str]) -> tuple[list[str], list[list]]:
+    """Case and metric × engine, with the same-law reference (closed form or ODE) and rigid theory."""
+    by = {(r.case, r.metric, r.engine): r for r in rows}
+    shown = [e for e in engines if any(r.engine == e for r in rows)]
+    table = []
+    for case, metric in dict.fromkeys((r.case, r.metric) for r in rows):
+        got = [r for r in rows if (r.case, r.metric) == (case, metric)]
+        same = next((r for r in got if r.source != chung_ooi.RIGID_SOURCE), None)
+        rigid = next((r for r in got if r.source == chung_ooi.RIGID_SOURCE), None)
+        table.append([case, metric, got[0].unit, _g(same.reference, 6) if same else "—",
+                      _g(rigid.reference, 6) if rigid else "—"]
+                     + [_value_cell(by[(case, metric, e)]) if (case, metric, e) in by else "" for e in shown])
+    return ["case", "metric", "unit", "closed form / ODE", "rigid theory"] + shown, table
+
+
+def _chung_ooi(doc: Doc, ev, plot_dir: Path):
+    """The Chung & Ooi suite: the mapping, the Test 4 closed forms, a table per test and their plots."""
+    suite = ev.suite
+    if suite is None:
+        return
+    t4 = chung_ooi.TEST4
+    limit = chung_ooi.sliding_limit_deg(t4["mu"], t4["e"])
+    peak = chung_ooi.peak_spin(t4["R"], t4["V"], t4["mu"], t4["e"])
+    doc.h(2, SUITE)
+    doc.p("Chung & Ooi (Granular Matter 13:643, 2011), Tests 1–8 at particle-impact level, mapped to 2D "
+          "discs (I = mR²/2) and the project's linear law (k_n = the plane-strain E* of the materials, "
+          "k_t/k_n = 1, dt = T_c/200, gravity off; docs/chung_ooi.md). References: the force-clipped "
+          "spring–dashpot's closed form (normal tests), an independent solve_ivp integration of the same law "
+          "(the ODE: the same-law engines edem and yade-circle), rigid-body theory (the impulse engines "
+          "pymunk and analytic; the core too where it slides throughout). Every tolerance has its reason in "
+          "the cell's tooltip; a velocity's is a fraction of the impact's scale (|u_n⁻|, |u_n⁻|/R, ...).")
+    doc.p(f"Test 4's closed forms (R = {t4['R'] * 1e3:g} mm, V = {t4['V']:g} m/s, μ = {t4['mu']:g}, "
+          f"e = {t4['e']:g}): a rigid disc slides throughout for tan θ > 3μ(1 + e), θ > {limit:.2f}°; the "
+          f"largest rigid spin, at that angle, is 2μ(1 + e)V cos θ/R = {peak:.1f} rad/s (a sphere's limit "
+          "would be tan θ > 3.5μ(1 + e)).")
+    if ev.plan.quick:
+        doc.p("--quick: Test 1 and two Test 4 angles (one sticking, one sliding) only.")
+    for test in dict.fromkeys(p.test for p in suite.points):
+        names = {p.case.name for p in suite.points if p.test == test}
+        title = next(p.title for p in suite.points if p.test == test)
+        doc.h(3, f"Test {test}")
+        doc.p(title + ".")
+        doc.table(*_suite_table([r for r in suite.rows if r.case in names], suite.engines))
+    wall = [p for p in suite.points if p.test in (4, 5)]
+    if len(wall) > 2:
+        doc.img(plots.chung_ooi_oblique(chung_ooi.oblique_curves(),
+                                        chung_ooi.measured_points(suite, (4, 5), "psi1",
+                                                                  lambda p: chung_ooi.psi1(p.case)),
+                                        plot_dir / "chung_ooi_normalised.png"), "Chung & Ooi normalised")
+        doc.img(plots.chung_ooi_test4(chung_ooi.test4_curves(),
+                                      chung_ooi.measured_points(suite, (4,), "theta", lambda p: p.x),
+                                      limit, plot_dir / "chung_ooi_test4.png"), "Chung & Ooi Test 4")
+    if sum(p.test == 3 for p in suite.points) > 2:
+        curve = chung_ooi.restitution_curve()
+        points = chung_ooi.measured_points(suite, (3,), "e", lambda p: p.x)
+        for data in points.values():
+            data["duration"] = data["duration"] / curve["elastic"]
+        doc.img(plots.chung_ooi_restitution(curve, points, plot_dir / "chung_ooi_restitution.png"),
+                "Chung & Ooi Test 3")
+    expected = _expected(suite.rows)
+    if expected:
+        doc.p("Tolerances and their reasons (rows not plainly passing):")
+        doc.items(expected)
+
+
 def _repr(v) -> str:
     return "" if v is None else repr(v)
 
@@ -469,7 +540,7 @@ def _write_csvs(ev, folder: Path):
            _repr(r.abs_error), _repr(r.rel_error),
            *((t.rtol, t.atol, t.bias, r.scale, r.status, t.status or "", t.reason) if (t := r.tolerance)
              else ("", "", "", r.scale, r.status, "", "")), r.message]
-          for r in ev.rows + ev.mass_rows + ev.ensemble_rows])
+          for r in ev.rows + ev.mass_rows + ev.ensemble_rows + ev.suite_rows])
     _csv(folder / "claims.csv", ["claim", "engine", "verdict", "status", "measured"],
          [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
     _csv(folder / "convergence.csv",
@@ -499,6 +570,7 @@ def build(ev, folder: Path, counts: dict, failed: list[str]) -> Doc:
     _frontier(doc, ev, plot_dir)
     _tilt(doc, ev, plot_dir)
     _convergence(doc, ev, plot_dir)
+    _chung_ooi(doc, ev, plot_dir)
     _results(doc, ev)
     _runs(doc, ev)
     _metrics(doc)
