@@ -207,7 +207,8 @@ def chung_ooi_oblique(curves: dict, points: dict, path: Path) -> Path:
         for k, (engine, data) in enumerate(points.items()):
             ax.plot(data["psi1"], data[metric], "osd^v"[k % 5], ms=6, mfc="none", label=engine)
         ax.axvline(6.0, color="grey", lw=0.6, ls=":")
-        ax.set_xlabel("normalised incidence Ψ1 = 2u_t⁻/(μ(1+e)|u_n⁻|)")
+        ax.set_xlim(0.0, 15.0)
+        ax.set_xlabel("normalised incidence Ψ1 = 2u_t⁻/(μ(1+e)|u_n⁻|) (Test 4's steepest angles beyond)")
         ax.set_ylabel(label)
         ax.axhline(0.0, color="grey", lw=0.5)
     axes[0].legend(fontsize=7)

@@ -511,8 +511,9 @@ def _chung_ooi(doc: Doc, ev, plot_dir: Path):
     if sum(p.test == 3 for p in suite.points) > 2:
         curve = chung_ooi.restitution_curve()
         points = chung_ooi.measured_points(suite, (3,), "e", lambda p: p.x)
-        for data in points.values():
-            data["duration"] = data["duration"] / curve["elastic"]
+        for engine, data in points.items():  # the impulse engines' durations are not comparable: not drawn
+            same = engine.split(":")[0] in chung_ooi.SAME_LAW
+            data["duration"] = data["duration"] / curve["elastic"] if same else data["duration"] * math.nan
         doc.img(plots.chung_ooi_restitution(curve, points, plot_dir / "chung_ooi_restitution.png"),
                 "Chung & Ooi Test 3")
     expected = _expected(suite.rows)
