@@ -6,7 +6,9 @@ asserted."""
 import math
 from dataclasses import replace
 
+import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 from edem.cli import main as edem
 from edem_validation import chung_ooi as co
@@ -52,11 +54,16 @@ def test_normal_closed_form_against_textbook_and_the_ode():
           f"{elastic['max_overlap']:.9g} vs v0/ω0 {v0 / w0:.9g}")
     assert elastic["duration"] == pytest.approx(math.pi / w0, rel=1e-12)
     assert elastic["max_overlap"] == pytest.approx(v0 / w0, rel=1e-12)
-    for e in co.RESTITUTIONS:
+    for e in (*co.RESTITUTIONS, math.exp(-2.0)):  # and the critical ζ = 1
         closed = co.normal_closed_form(m, k, e, v0)
-        print(f"e = {e}: rebound {closed['rebound']:.12f}, duration {closed['duration']:.6g} s, zeta "
-              f"{closed['zeta']:.4f}")
+        c = 2.0 * closed["zeta"] * math.sqrt(k * m)
+        sol = solve_ivp(lambda t, y, c=c: [y[1], -(k * y[0] + c * y[1]) / m], (0.0, 4.0 / w0), [0.0, v0],
+                        rtol=1e-12, atol=1e-16, dense_output=True)
+        peak = sol.sol(np.linspace(0.0, 4.0 / w0, 100001))[0].max()
+        print(f"e = {e:.4f}: rebound {closed['rebound']:.12f}, duration {closed['duration']:.6g} s, zeta "
+              f"{closed['zeta']:.4f}, overlap {closed['max_overlap']:.10g} (integrated {peak:.10g})")
         assert closed["rebound"] == pytest.approx(e, abs=1e-9)
+        assert closed["max_overlap"] == pytest.approx(peak, rel=1e-8)
     for name in ("co3_e0.1", "co3_e0.5", "co2_al_wall", "co8_normal"):
         point = _point(name)
         refs = co.references(point)

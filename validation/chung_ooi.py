@@ -130,8 +130,15 @@ def normal_closed_form(m_star: float, k: float, e: float, v0: float) -> dict:
             return v0 * math.exp(-zeta * w0 * t) * (math.cos(wd * t) - zeta * w0 / wd * math.sin(wd * t))
         upper = math.pi / wd
         t_c = math.pi / wd
-    else:
-        root = math.sqrt(zeta * zeta - 1.0) if zeta > 1.0 else 1e-9
+    elif zeta == 1.0:  # critical: x = v0 t e^(−ω0 t)
+        def x(t):
+            return v0 * t * math.exp(-w0 * t)
+
+        def xd(t):
+            return v0 * (1.0 - w0 * t) * math.exp(-w0 * t)
+        upper, t_c = 1.0 / w0, math.inf
+    else:  # overdamped: roots s1 > s2 of s² + 2ζω0 s + ω0² = 0
+        root = math.sqrt(zeta * zeta - 1.0)
         s1, s2 = w0 * (-zeta + root), w0 * (-zeta - root)
 
         def x(t):
@@ -139,8 +146,7 @@ def normal_closed_form(m_star: float, k: float, e: float, v0: float) -> dict:
 
         def xd(t):
             return v0 / (s1 - s2) * (s1 * math.exp(s1 * t) - s2 * math.exp(s2 * t))
-        upper = 1.0 / w0
-        t_c = math.inf
+        upper, t_c = 1.0 / w0, math.inf
     c = 2.0 * zeta * math.sqrt(k * m_star)
 
     def force(t):
@@ -156,9 +162,10 @@ def normal_closed_form(m_star: float, k: float, e: float, v0: float) -> dict:
 
 
 def _geometry(case, y):
-    """(n, t, δ, rA, rB, uA-relative velocity u, indices): the contact between the case's two bodies (A =
-    body 0, B = body 1; n from A to B, the contact point the overlap's middle) or body 0 (B) on wall 0 (A, n
-    the wall's normal, the contact point the disc's deepest point)."""
+    """(n, δ, rA, rB, u) at the state ``y``: the contact between the case's two bodies (A = body 0, B =
+    body 1; n from A to B, the contact point the overlap's middle, r from each centre to it, u the velocity
+    of B's contact point relative to A's) or of body 0 (B) on wall 0 (A: rA None; n the wall's normal, the
+    contact point the disc's deepest point)."""
     if case.walls:
         R = case.bodies[0].shape.a
         n = np.asarray(case.walls[0].normal, float)
@@ -590,8 +597,7 @@ def references(point: Point) -> References:
     if point.kind == "normal":
         m = [b.mass for b in case.bodies]
         m_star = m[0] if case.walls else m[0] * m[1] / (m[0] + m[1])
-        v0 = abs(_normals(case, pre, pre)["rebound"]) and abs(
-            pre[0][1] if case.walls else pre[1][0] - pre[0][0])
+        v0 = abs(pre[0][1] if case.walls else pre[1][0] - pre[0][0])  # the normal approach speed
         closed = normal_closed_form(m_star, case.contact.stiffness, case.contact.restitution, v0)
         refs.values["closed form"] = {"rebound": case.contact.restitution, "duration": closed["duration"],
                                       "max_overlap": closed["max_overlap"]}
