@@ -162,4 +162,5 @@ def test_validate_runs_the_quick_suite(tmp_path, capsys):
     csv = (tmp_path / "r" / "results.csv").read_text()
     text = (tmp_path / "r" / "index.md").read_text()
     assert "co4_theta10,psi2,1,edem," in csv and "co1_glass_pair,duration,s,pymunk" in csv
+    assert "np.float" not in csv  # plain numbers, as every other row
     assert "## Chung & Ooi impact suite" in text and "28.66°" in text and "498.7 rad/s" in text

@@ -318,8 +318,8 @@ def contact_ode(case, rtol: float = 1e-11) -> dict:
         raise RuntimeError(f"contact ODE: no separation within 50 contact times ({sol.message})")
     else:
         raise RuntimeError("contact ODE: too many stick/slide switches")
-    post = [tuple(y[5 * j + 2:5 * j + 5]) for j in range(len(case.bodies))]
-    return {"pre": pre, "post": post, "duration": t}
+    post = [tuple(float(v) for v in y[5 * j + 2:5 * j + 5]) for j in range(len(case.bodies))]
+    return {"pre": pre, "post": post, "duration": float(t)}
 
 
 def rigid_impact(case) -> dict:
@@ -542,7 +542,7 @@ def _normals(case, pre, post) -> dict:
     if not wall:
         out |= {"body0_vx": post[0][0], "body0_vy": post[0][1], "body0_omega": post[0][2],
                 "body1_vx": post[1][0], "body1_omega": post[1][2]}
-    return out
+    return {k: float(v) for k, v in out.items()}
 
 
 def psi1(case) -> float:
@@ -565,7 +565,7 @@ def measure(case, result) -> dict:
     first = [e[0] for e in eps]
     out = _normals(case, [_state(f["pre"]) for f in first], [_state(f["post"]) for f in first])
     if first[0]["t_end"] > first[0]["t_start"] + 1.5 * max(result.dt, 1e-300):
-        out["duration"] = first[0]["t_end"] - first[0]["t_start"]
+        out["duration"] = float(first[0]["t_end"] - first[0]["t_start"])
     tracks = [result.body_track(k) for k in range(len(case.bodies))]
     if wall:
         gap = tracks[0]["y"] - case.bodies[0].shape.a
@@ -616,8 +616,7 @@ FRACTION = {
                    "measured ≤ 1e-4 of the impact's scale"),
     "yade-circle": (5e-3, "YADE's contact point at mid-overlap (lever arm R − δ/2: δ/2R ≈ 4e-4–7e-4 here) "
                           "and its shear spring's first step grown by slip × dt (an O(dt) phase error): "
-                          "measured ≤ "
-                          "1.7e-3 of the impact's scale (co8_oblique's spins)"),
+                          "measured ≤ 1.9e-3 of the impact's scale (co5_psi5's Ψ2)"),
     "pymunk": (1e-4, "rigid impulses with Coulomb friction, the same theory: Gauss–Seidel converged to ~3e-6 "
                      "on the pairs, round-off on a wall"),
     "analytic": (1e-9, "two implementations of the same rigid closed form: round-off"),
@@ -625,10 +624,10 @@ FRACTION = {
 """Per engine: the tolerance of the velocity metrics as a fraction of the impact's scale (:func:`scale`),
 and its reason."""
 REBOUND = {
-    "edem": (5e-5, "the dashpot second order in dt at T_c/200: measured ≤ 1.6e-5"),
+    "edem": (5e-5, "the dashpot second order in dt at T_c/200: measured ≤ 1e-5"),
     "yade-circle": (3e-3, "YADE's dashpot acts in full from its first step whatever part of the step the "
-                          "contact existed (the core weights it by the phase): O(dt), ∝ ζ; measured −1.0e-3 "
-                          "at e = 0.1"),
+                          "contact existed (the core weights it by the phase): O(dt), ∝ ζ; measured ≤ 1.5e-3 "
+                          "(Test 6, e = 0.5), −1.0e-3 at e = 0.1"),
     "pymunk": (1e-5, "Newton restitution applied by the impulse solver: exact on a wall (1e-10), "
                      "Gauss–Seidel converged to ≤ 2e-6 between two discs"),
     "analytic": (1e-9, "the same closed form: round-off"),
@@ -640,13 +639,13 @@ OVERLAP = {
 }
 DURATION = {
     "edem": (1.0, "the episode starts and ends at step times, each within one dt of the true instant (dt = "
-                  "T_c/200: 0.5 % of T_c); measured ≤ 0.35 dt"),
+                  "T_c/200: 0.5 % of T_c); measured ≤ 0.6 dt"),
     "yade-circle": (2.0, "step times as for the core, and YADE's first-step dashpot (as for the rebound) "
-                         "shortens the overdamped contact: measured −1.4 dt at e = 0.1, ≤ 0.35 dt otherwise"),
+                         "shortens the overdamped contact: measured −1.4 dt at e = 0.1, ≤ 0.6 dt otherwise"),
 }
 """Per same-law engine: the duration's tolerance in steps dt, and its reason."""
 RIGID_IN_SLIDING = (1e-3, "sliding throughout (tan θ > 3μ(1+e)): the tangential force is μF_n from the first "
-                          "steps, so the compliance drops out; measured ≤ 2e-5 of the scale at e = 0.98")
+                          "steps, so the compliance drops out; measured ≤ 1e-6 of the scale at e = 0.98")
 NOT_COMPARABLE = {"pymunk": "pymunk's impulses take one step: no contact duration and no overlap to compare",
                   "analytic": "rigid: no contact duration or overlap (its circle contact time is the "
                               "zero-force instant, not the episode's zero-overlap end)"}
@@ -662,9 +661,9 @@ def scale(case, metric: str) -> float:
     mu = case.wall_friction(0) if case.walls else case.contact.friction
     mue = mu * (1.0 + case.contact.restitution)
     R = [b.shape.a for b in case.bodies]
-    return {"psi2": 2.0 / mue if mue else 1.0, "spin_norm": 1.0 / mue if mue else 1.0,
-            "e_t": u_n / u_t if u_t else 1.0, "omega": u_n / R[0], "body0_omega": u_n / R[0],
-            "body1_omega": u_n / R[-1], "rebound": 1.0}.get(metric, u_n)
+    return float({"psi2": 2.0 / mue if mue else 1.0, "spin_norm": 1.0 / mue if mue else 1.0,
+                  "e_t": u_n / u_t if u_t else 1.0, "omega": u_n / R[0], "body0_omega": u_n / R[0],
+                  "body1_omega": u_n / R[-1], "rebound": 1.0}.get(metric, u_n))
 
 
 def checks(point: Point, engine: str, refs: References) -> list[tuple[str, str, Tolerance | None, str]]:
