@@ -516,10 +516,13 @@ def _chung_ooi(doc: Doc, ev, plot_dir: Path):
             data["duration"] = data["duration"] / curve["elastic"] if same else data["duration"] * math.nan
         doc.img(plots.chung_ooi_restitution(curve, points, plot_dir / "chung_ooi_restitution.png"),
                 "Chung & Ooi Test 3")
-    expected = _expected(suite.rows)
-    if expected:
-        doc.p("Tolerances and their reasons (rows not plainly passing):")
-        doc.items(expected)
+    reasons: dict[tuple[str, str], list[str]] = {}
+    for r in suite.rows:
+        if r.tolerance:
+            reasons.setdefault((r.engine, r.tolerance.reason), []).append(r.metric)
+    doc.p("The tolerances' reasons, per engine (the metrics each covers):")
+    doc.items([f"{engine} ({', '.join(dict.fromkeys(ms))}): {reason}"
+               for (engine, reason), ms in reasons.items()])
 
 
 def _repr(v) -> str:
