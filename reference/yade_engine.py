@@ -53,6 +53,11 @@ DEFAULT_TIMEOUT = 900.0
 """Seconds a run may take before it is killed and reported as an EngineFailure."""
 ERROR_LINES = 12
 """Last lines of YADE's stderr (blank and caret-marker lines left out) carried in an EngineFailure."""
+SINK_PERIOD = 10
+"""Steps between the sinks' checks above PER_STEP_MAX_BODIES bodies: the check is a Python loop over every
+body (≈ 0.4 µs per body: 1.3 ms per step for the 3300-grain silo, several times YADE's step), so a mass
+model checks every 10 steps; an exit's t is then late by up to 10 steps (1e-4 s in the silo, against
+windows of 0.02–0.06 s: no bias in a rate)."""
 PER_STEP_MAX_BODIES = 16
 """Largest case the worker tracks contacts in and fixes each new contact's cn in, with a Python hook every
 step; above it (the mass models) the hook costs many times YADE's own step (docs/engines/yade.md, "Mass
@@ -230,6 +235,7 @@ def yade_spec(case, walls: list[dict], python: str, yade_py: str, extra_engine: 
         "sinks": [{"region": list(s.region), "reinsert_region": None if s.reinsert_region is None
                    else list(s.reinsert_region)} for s in case.sinks],
         "free_walls": wall_tuples(case), "seed": SEED, "tries": TRIES,
+        "sink_period": 1 if len(case.bodies) <= PER_STEP_MAX_BODIES else SINK_PERIOD,
     }
 
 
@@ -339,12 +345,12 @@ def run_spec(case, label: str, spec: dict, described, python: str, yade_py: str,
         outflow = np.array(out["outflow"], dtype=float).reshape(-1, 3)
         parameters["sinks"] = spec["sinks"]
         parameters["sink_rule"] = (
-            "a PyRunner after NewtonIntegrator, every step: a body whose centre is in a region is recorded "
-            "(t = the end of that step, body, mass) and parked at rest where it left (blockedDOFs xyzXYZ, "
-            "mask 0, its interactions erased; not O.bodies.erase, so that it can come back); with a "
-            "reinsert region it is put back at rest (mask and blockedDOFs zXY restored, clump members "
-            "moved with it) at a free place (random.Random({SEED}), {TRIES} draws per try; bounding "
-            "circles clear of bodies and walls), else tried again every later step")
+            f"a PyRunner after NewtonIntegrator, every {spec['sink_period']} step(s): a body whose centre is "
+            "in a region is recorded (t = the end of that step, body, mass) and parked at rest where it left "
+            "(blockedDOFs xyzXYZ, mask 0, its interactions erased; not O.bodies.erase, so that it can come "
+            "back); with a reinsert region it is put back at rest (mask and blockedDOFs zXY restored, clump "
+            f"members moved with it) at a free place (random.Random({SEED}), {TRIES} draws per try; bounding "
+            "circles clear of bodies and walls), else tried again at every later check")
     return RunResult(case=case.name, engine=label, engine_version=f"YADE {out['yade_version']}",
                      dt=out["dt"], steps=out["steps"], wall_time_s=wall_time, trajectory=trajectory,
                      impacts=impacts, final=final, parameters=parameters, outflow=outflow)

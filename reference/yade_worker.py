@@ -230,11 +230,11 @@ def build(spec, wrapper, utils, Vector3, Quaternion):
 
 
 class SinkRunner:
-    """The PyRunner after NewtonIntegrator when the case has sinks: every step, a body whose centre is in a
-    sink's region is recorded (t at the end of the step, its case index, its mass) and parked at rest where
-    it left (all DOFs blocked, its members' mask 0 so that the collider pairs them with nothing, their
-    interactions erased); with a reinsert region it is put back at rest at a free place (free_place), its
-    clump members moved with it, or tried again every later step."""
+    """The PyRunner after NewtonIntegrator when the case has sinks: every ``sink_period`` steps, a body whose
+    centre is in a sink's region is recorded (t at the end of the step, its case index, its mass) and
+    parked at rest where it left (all DOFs blocked, its members' mask 0 so that the collider pairs them
+    with nothing, their interactions erased); with a reinsert region it is put back at rest at a free
+    place (free_place), its clump members moved with it, or tried again every later step."""
 
     def __init__(self, sim, spec, bodies, body_of, collider, Vector3):
         self.sim, self.bodies, self.collider, self.Vector3 = sim, bodies, collider, Vector3
@@ -277,8 +277,13 @@ class SinkRunner:
                 self.sim.interactions.erase(inter.id1, inter.id2)
 
     def reinsert(self, i, k):
-        others = [(b.state.pos[0], b.state.pos[1], self.reach[j]) for j, b in enumerate(self.bodies)
-                  if self.active[j]]
+        x0, y0, x1, y1 = self.sinks[k]["reinsert_region"]
+        reach = self.reach[i] + max(self.reach)  # only the bodies that can meet the region matter
+        others = []
+        for j, body in enumerate(self.bodies):
+            p = body.state.pos
+            if self.active[j] and x0 - reach < p[0] < x1 + reach and y0 - reach < p[1] < y1 + reach:
+                others.append((p[0], p[1], self.reach[j]))
         place = free_place(self.rng, self.sinks[k]["reinsert_region"], self.reach[i], self.walls, others,
                            self.tries)
         if place is None:
@@ -352,7 +357,8 @@ def simulate(spec, yade, wrapper, utils, Vector3, Quaternion):
     if spec.get("sinks"):
         sinks = SinkRunner(sim, spec, bodies, body_of, collider, Vector3)
         __main__.edem_yade_sinks = sinks.step
-        engines.append(wrapper.PyRunner(command="edem_yade_sinks()", iterPeriod=1, initRun=True))
+        engines.append(wrapper.PyRunner(command="edem_yade_sinks()", iterPeriod=spec.get("sink_period", 1),
+                                        initRun=True))
     if spec["extra_engine"]:
         engines.append(getattr(wrapper, spec["extra_engine"])())
     sim.engines = engines

@@ -505,7 +505,8 @@ def main(args) -> int:
     where = f"Dask at {args.dask_scheduler}" if args.dask_scheduler else f"{plan.workers} workers"
     print(f"edem validate: {len(plan.jobs)} runs ({len(plan.cases)} cases × {len(plan.engines)} engines, "
           f"{len(plan.mass_cases)} mass models, {len(plan.ensembles)} ensembles, {len(plan.families)} "
-          f"families, {len(plan.tilt_cases)} tilts, {len(plan.chung_ooi)} Chung & Ooi points) on {where}",
+          f"families, {len(plan.tilt_cases)} tilts, {len(plan.chung_ooi)} Chung & Ooi points, "
+          f"{len(plan.silo)} silo runs) on {where}",
           flush=True)
     results = run_jobs(plan.jobs, plan.workers, args.dask_scheduler)
     ev = evaluate(plan, results, args.tolerance_scale)
