@@ -64,3 +64,25 @@ def test_fits_recover_beverloo_parameters_from_synthetic_rates():
           f"k = {k:.2f} ± {sk:.2f}")
     assert abs(n - 1.5) < 3 * sn and abs(c - 1.3) < 3 * sc and abs(k - 1.8) < 3 * sk
     assert sn < 0.15 and sc < 0.1
+
+
+@pytest.mark.parametrize("exponent, status", [(1.5, "pass"), (2.5, "fail")])
+def test_the_exponent_check_fails_a_wrong_law(exponent, status):
+    """The family's evaluation on synthetic outflow records whose rate follows 300 (D/d − 2)^exponent
+    grains/s: a 3/2 law passes the exponent check, a 5/2 law (Beverloo's 3D exponent) fails it. (At the
+    measured rates, 60 (D/d − 2)^1.5, the free exponent scatters by 0.18 over 20 seeds about 1.46: as much
+    as the check's ±0.15, README, Limitations; five times the grains halve that.)"""
+    from types import SimpleNamespace
+
+    runs, outcomes = [], {}
+    for k, d_over in enumerate(silo.WIDTHS):
+        s = silo.Silo("circle", d_over)
+        case = silo.silo_case(s)
+        rows = synthetic(300.0 * (d_over - 2.0) ** exponent, s.duration, 0.03, seed=k)
+        runs.append((s, case, "edem"))
+        outcomes[(case.name, "edem")] = SimpleNamespace(status="ok", result=SimpleNamespace(outflow=rows),
+                                                       message="")
+    result = silo.evaluate(runs, outcomes)
+    row = next(r for r in result.rows if r.metric.startswith("Beverloo exponent"))
+    print(f"law ^{exponent}: {row.status}: {row.message}")
+    assert row.status == status
