@@ -67,7 +67,9 @@ def _unchecked(doc: Doc, ev, counts: dict):
     """What the unchecked rows are, and why the rest poses stay unchecked."""
     own = sum(r.status == "reference" and r.engine == "edem" for r in ev.rows)
     levelset = sum(r.status == "reference" and r.engine != "edem" for r in ev.rows)
-    doc.p(f"Unchecked rows: info {counts.get('info', 0)} (before yade-levelset: {BEFORE_LEVELSET['info']}); "
+    later = sum(r.status == "info" for r in ev.suite_rows + ev.silo_rows)
+    doc.p(f"Unchecked rows: info {counts.get('info', 0)}, {later} of them from the Chung & Ooi suite and the "
+          f"silo family, which came later (before yade-levelset: {BEFORE_LEVELSET['info']}); "
           f"rows where the core is its own reference {own} (before: "
           f"{BEFORE_LEVELSET['reference (the core its own)']}), yade-levelset's own reference rows "
           f"{levelset}. The core's rest poses of the "
@@ -183,6 +185,8 @@ def _worst(statuses) -> str | None:
 
 SUITE = "Chung & Ooi impact suite"
 """The section of the Chung & Ooi suite's cases."""
+SILO = "Silo discharge: Beverloo's law"
+"""The section of the silo family's rows."""
 
 
 def _sections(ev) -> dict[str, str]:
@@ -190,7 +194,8 @@ def _sections(ev) -> dict[str, str]:
     points."""
     out = {c.name: c.name for c in ev.plan.cases + ev.plan.mass_cases}
     return out | {c.name: "Tilt sweep" for c in ev.plan.tilt_cases} | {p.case.name: SUITE
-                                                                        for p in ev.plan.chung_ooi}
+                                                                        for p in ev.plan.chung_ooi} | {
+        r.case: SILO for r in ev.silo_rows}
 
 
 def _targets(ev) -> dict[str, str]:
@@ -240,7 +245,7 @@ def _matrix(doc: Doc, ev):
     """Case × engine: each cell the worst status of the case's checks in the engine, linked to the case."""
     section = _sections(ev)
     statuses: dict[tuple[str, str], list[str]] = {}
-    for r in ev.rows + ev.mass_rows + ev.suite_rows:
+    for r in ev.rows + ev.mass_rows + ev.suite_rows + ev.silo_rows:
         statuses.setdefault((section.get(r.case, r.case), r.engine), []).append(r.status)
     rows = []
     for name in dict.fromkeys(section.values()):
@@ -561,7 +566,7 @@ def _silo(doc: Doc, ev, plot_dir: Path):
     result = ev.silo
     if result is None:
         return
-    doc.h(2, "Silo discharge: Beverloo's law")
+    doc.h(2, SILO)
     doc.p("A flat-bottomed 2D silo of polydisperse discs (±10 %, d = "
           f"{silo.DIAMETER * 1e3:g} mm, μ = 0.5, e = 0.5, k_n = 1e6 N/m per m), width max(2.5 D, D + 30 d) "
           f"and fill {silo.FILL:g} widths (Mankoc et al. 2007's rules for a rate independent of both), every "

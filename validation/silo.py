@@ -372,7 +372,8 @@ def evaluate(runs: list[tuple], outcomes: dict):
             ens = [m for m in ens if m is not None]
             if ens:
                 clogs = sum(m.clogged for m in ens)
-                rows.append(Row(f"silo_{shape}s_D{d_over}", "runs clogged", "1", "edem", clogs / len(ens),
+                share = float(clogs / len(ens))
+                rows.append(Row(f"silo_{shape}s_D{d_over}", "runs clogged", "1", "edem", share,
                                 None, f"{len(ens)} windows of the fill", None, "info",
                                 f"{clogs} of {len(ens)} runs clogged (no grain out in the last "
                                 f"{CLOG_AFTER:g} s of {TRANSIENT + MEASURE[d_over]:g} s)"))
