@@ -57,8 +57,8 @@ def test_stability_limit_is_where_runs_blow_up(make_case, factor, outcome):
     "circle",
     "untilted",
     pytest.param("tilted", marks=pytest.mark.xfail(strict=True, reason=(
-        "fitted order 1.09: the ellipse turns during the contact and an O(dt) error of the rotation's "
-        "coupling is left (issue 11)"))),
+        "fitted order 1.09: the ellipse turns during the contact and an O(dt) error is left, which depends "
+        "on where in a step the contact starts and vanishes at e = 1 (issue 11, located, not removed)"))),
 ])
 def test_damped_contact_is_second_order_in_dt(body):
     """validation's edem-dt families (e = 0.8 on a frictionless floor, gravity off, dt = T_c/s, s = 10 … 200
