@@ -456,7 +456,7 @@ def _fmt(v) -> str:
 def failures(ev: Evaluation) -> list[str]:
     """One line per failed check, naming what failed and by how much."""
     lines = []
-    for r in ev.rows:
+    for r in ev.rows + ev.suite_rows:
         if r.status in FAILING:
             tol = r.tolerance.describe(r.scale) if r.tolerance else ""
             note = f": {r.message}" if r.message else ""
@@ -470,13 +470,6 @@ def failures(ev: Evaluation) -> list[str]:
     for r in ev.ensemble_rows:
         if r.status in FAILING:
             lines.append(f"{r.status.upper()} ensemble {r.case} {r.metric} [{r.engine}]: {r.message}")
-    for r in ev.suite_rows:
-        if r.status in FAILING:
-            tol = r.tolerance.describe(r.scale) if r.tolerance else ""
-            note = f": {r.message}" if r.message else ""
-            lines.append(f"{r.status.upper()} {r.case} {r.metric} [{r.engine}]: value {_fmt(r.value)} "
-                         f"{r.unit}, reference {_fmt(r.reference)} ({r.source}), "
-                         f"|error| {_fmt(r.abs_error)}, tolerance {tol}{note}")
     for r in ev.silo_rows:
         if r.status in FAILING:
             lines.append(f"{r.status.upper()} silo {r.case} {r.metric} [{r.engine}]: {r.message}")

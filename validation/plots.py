@@ -228,6 +228,15 @@ def silo(result, path: Path) -> Path:
     return _save(fig, path)
 
 
+def _curves_and_points(ax, curves: dict, points: dict, x: str, metric: str) -> None:
+    """``metric`` against ``x``: each reference's curve (rigid theory solid, the others dashed) and each
+    engine's measurements as open markers."""
+    for k, (name, curve) in enumerate(curves.items()):
+        ax.plot(curve[x], curve[metric], "-" if "rigid" in name else "--", color=f"C{k}", lw=1.4, label=name)
+    for k, (engine, data) in enumerate(points.items()):
+        ax.plot(data[x], data[metric], "osd^v"[k % 5], ms=6, mfc="none", label=engine)
+
+
 def chung_ooi_oblique(curves: dict, points: dict, path: Path) -> Path:
     """Chung & Ooi's normalised plots for a disc on a wall: the recoil Ψ2 and the spin Ω against the
     incidence Ψ1, rigid theory and the ODE as curves (``curves``: label -> {"psi1", "psi2", "spin_norm"}),
@@ -236,11 +245,7 @@ def chung_ooi_oblique(curves: dict, points: dict, path: Path) -> Path:
     axes = fig.subplots(1, 2)
     for ax, metric, label in ((axes[0], "psi2", "normalised recoil Ψ2 = 2u_t⁺/(μ(1+e)|u_n⁻|)"),
                               (axes[1], "spin_norm", "normalised spin Ω = −ω⁺R/(μ(1+e)|u_n⁻|)")):
-        for k, (name, curve) in enumerate(curves.items()):
-            ax.plot(curve["psi1"], curve[metric], "-" if "rigid" in name else "--", color=f"C{k}", lw=1.4,
-                    label=name)
-        for k, (engine, data) in enumerate(points.items()):
-            ax.plot(data["psi1"], data[metric], "osd^v"[k % 5], ms=6, mfc="none", label=engine)
+        _curves_and_points(ax, curves, points, "psi1", metric)
         ax.axvline(6.0, color="grey", lw=0.6, ls=":")
         ax.set_xlim(0.0, 15.0)
         ax.set_xlabel("normalised incidence Ψ1 = 2u_t⁻/(μ(1+e)|u_n⁻|) (Test 4's steepest angles beyond)")
@@ -259,11 +264,7 @@ def chung_ooi_test4(curves: dict, points: dict, limit_deg: float, path: Path) ->
     for ax, metric, label in ((axes[0], "e_t", "tangential restitution u_t⁺/u_t⁻"),
                               (axes[1], "omega", "ω after (rad/s)"),
                               (axes[2], "recoil_deg", "recoil angle atan(u_t⁺/u_n⁺) (deg)")):
-        for k, (name, curve) in enumerate(curves.items()):
-            ax.plot(curve["theta"], curve[metric], "-" if "rigid" in name else "--", color=f"C{k}", lw=1.4,
-                    label=name)
-        for k, (engine, data) in enumerate(points.items()):
-            ax.plot(data["theta"], data[metric], "osd^v"[k % 5], ms=6, mfc="none", label=engine)
+        _curves_and_points(ax, curves, points, "theta", metric)
         ax.axvline(limit_deg, color="grey", lw=0.6, ls=":")
         ax.set_xlabel("incidence θ from the normal (deg)")
         ax.set_ylabel(label)
