@@ -75,6 +75,25 @@ class Wall:
     def is_segment(self) -> bool:
         return self.end is not None
 
+    @property
+    def axis(self) -> tuple[float, float, float]:
+        """A segment's unit direction and length; (0, 0, 0) for an infinite wall (the kernels' form)."""
+        if not self.is_segment:
+            return (0.0, 0.0, 0.0)
+        dx, dy = self.end[0] - self.point[0], self.end[1] - self.point[1]
+        length = math.hypot(dx, dy)
+        return (dx / length, dy / length, length)
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """Each of the (m, 2) ``points``' distance to a segment, or signed distance to an infinite wall
+        (negative behind it)."""
+        rel = np.asarray(points, dtype=float) - np.asarray(self.point)
+        if not self.is_segment:
+            return rel @ np.asarray(self.normal)
+        ux, uy, length = self.axis
+        t = np.clip(rel[:, 0] * ux + rel[:, 1] * uy, 0.0, length)
+        return np.hypot(rel[:, 0] - t * ux, rel[:, 1] - t * uy)
+
 
 @dataclass(frozen=True)
 class Sink:
@@ -511,10 +530,7 @@ def _wall_suspects(walls, pos, angle, code, a, b, tol):
     reach = np.where(code == RECTANGLE, np.hypot(a, b), np.maximum(a, b))
     for w, wall in enumerate(walls):
         if wall.is_segment:
-            (x0, y0), (x1, y1) = wall.point, wall.end
-            ux, uy = x1 - x0, y1 - y0
-            t = np.clip(((pos[:, 0] - x0) * ux + (pos[:, 1] - y0) * uy) / (ux * ux + uy * uy), 0.0, 1.0)
-            near = np.hypot(pos[:, 0] - x0 - t * ux, pos[:, 1] - y0 - t * uy) < reach * (1.0 + _SLACK)
+            near = wall.distance(pos) < reach * (1.0 + _SLACK)
             hits += [(k, w) for k in np.flatnonzero(near).tolist()]
             continue
         nx, ny = wall.normal

@@ -59,16 +59,6 @@ def thread_count(requested: int | None = None) -> int:
     return min(count, numba.config.NUMBA_NUM_THREADS)
 
 
-def _axis(wall) -> tuple[float, float, float]:
-    """A wall's axis for the kernels: a segment's unit direction and length, (0, 0, 0) for an infinite
-    wall."""
-    if not wall.is_segment:
-        return (0.0, 0.0, 0.0)
-    dx, dy = wall.end[0] - wall.point[0], wall.end[1] - wall.point[1]
-    length = math.hypot(dx, dy)
-    return (dx / length, dy / length, length)
-
-
 class System:
     """A case's bodies, walls and contact law as the kernels' arrays, advanced in place on ``state``."""
 
@@ -82,7 +72,7 @@ class System:
         self.wall_normal = np.array([np.asarray(w.normal) / math.hypot(*w.normal) for w in case.walls],
                                     dtype=float).reshape(-1, 2)
         self.wall_mu = np.array([case.wall_friction(k) for k in range(len(case.walls))], dtype=float)
-        self.wall_axis = np.array([_axis(w) for w in case.walls], dtype=float).reshape(-1, 3)
+        self.wall_axis = np.array([w.axis for w in case.walls], dtype=float).reshape(-1, 3)
         self.sinks = np.array([s.region for s in case.sinks], dtype=float).reshape(-1, 4)
         self.lists = VerletLists(self.radius, (self.wall_point, self.wall_normal, self.wall_axis), skin)
         self.par = forces.parameters(case.contact, damping_ratio(case.contact.restitution), dt, case.gravity,

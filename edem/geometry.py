@@ -273,8 +273,6 @@ def _wall_feature(code, a, b, x, y, c, s, wx, wy, nx, ny, ux, uy, length, featur
     if feature < START:
         depth, px, py = _wall_contact(code, a, b, x, y, c, s, wx, wy, nx, ny, feature)
         along = (px - wx) * ux + (py - wy) * uy
-        if code != RECTANGLE and feature != 0:
-            return 0.0, 0.0, 0.0, 0.0, 0.0
         if along < 0.0 or along > length:
             return 0.0, 0.0, 0.0, 0.0, 0.0
         return depth, px, py, -nx, -ny

@@ -21,7 +21,8 @@ lists (:mod:`edem.neighbors`) are rebuilt at the start of a step when the positi
 more than skin/2 from the last build. Arrays are read and written in the loops of the kernels alone (the
 helpers take and return scalars and tuples); the kernels take their arrays in tuples (``state``, ``shape``,
 ``walls``, ``lists``, ``contacts``, ``work``: see :func:`contact_forces`, :func:`advance`). Contact episodes
-are logged in the loop (:func:`log_changes`) for :meth:`edem.fast.System.episodes`. """
+are logged in the loop (:func:`log_changes`) for :meth:`edem.fast.System.episodes`.
+"""
 
 from __future__ import annotations
 

@@ -32,13 +32,7 @@ def clear_of_walls(case, centres: np.ndarray, radius: float) -> np.ndarray:
     wall: on its free side; a segment: at least ``radius`` from it)."""
     free = np.ones(len(centres), dtype=bool)
     for wall in case.walls:
-        rel = centres - np.asarray(wall.point)
-        if wall.is_segment:
-            axis = np.asarray(wall.end) - np.asarray(wall.point)
-            t = np.clip(rel @ axis / (axis @ axis), 0.0, 1.0)
-            free &= np.hypot(*(rel - t[:, None] * axis).T) >= radius
-        else:
-            free &= rel @ np.asarray(wall.normal) >= radius
+        free &= wall.distance(centres) >= radius
     return free
 
 

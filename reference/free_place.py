@@ -24,6 +24,13 @@ def wall_tuples(case) -> list[list[float]]:
     return out
 
 
+def sink_tables(case) -> list[dict]:
+    """The case's sinks as plain tables, ``{"region": [...], "reinsert_region": [...] or None}``."""
+    return [{"region": list(s.region),
+             "reinsert_region": None if s.reinsert_region is None else list(s.reinsert_region)}
+            for s in case.sinks]
+
+
 def wall_clearance(x: float, y: float, wall) -> float:
     """Distance from (x, y) to a segment, or the signed distance to an infinite wall (negative behind it)."""
     if len(wall) == 5:

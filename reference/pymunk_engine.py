@@ -39,7 +39,7 @@ from edem.shapes import CIRCLE, ELLIPSE, RECTANGLE
 from edem.sinks import SEED, TRIES
 from edem.timestep import default_dt
 
-from .free_place import free_place, wall_tuples
+from .free_place import free_place, sink_tables, wall_tuples
 
 ITERATIONS = 30
 """Fewest solver sweeps per step; pymunk's default 10 leaves frictional impacts unconverged (docs/engines)."""
@@ -255,8 +255,7 @@ def _parameters(case, model: Model, resolution: int, own_mass: bool, dt: float, 
         "sleeping": "off",
         "walls": [f"pymunk.Segment {list(w.point)} to {list(w.end)}, radius 0 (both faces, rounded ends)"
                   if w.is_segment else "static box, face on the wall line" for w in case.walls],
-        "sinks": [{"region": list(s.region), "reinsert_region": None if s.reinsert_region is None
-                   else list(s.reinsert_region)} for s in case.sinks],
+        "sinks": sink_tables(case),
         "sink_rule": ("after every step: a centre in a region leaves the space at rest (recorded t, body, "
                       f"mass); reinserted at rest at a free place (random.Random({SEED}), {TRIES} draws per "
                       "try; bounding circles clear of bodies and walls), else tried after every later step"),

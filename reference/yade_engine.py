@@ -42,7 +42,7 @@ from edem.safety import owned_prefix, run_child
 from edem.shapes import CIRCLE, ELLIPSE
 from edem.sinks import SEED, TRIES
 
-from .free_place import wall_clearance, wall_tuples
+from .free_place import sink_tables, wall_clearance, wall_tuples
 from .yade_worker import EXIT_NO_YADE
 
 DEBIAN_PYTHON = "/usr/bin/python3"
@@ -232,8 +232,7 @@ def yade_spec(case, walls: list[dict], python: str, yade_py: str, extra_engine: 
         "contact": {"kn": case.contact.stiffness, "ks": case.contact.tangential_stiffness,
                     "zeta": damping_ratio(case.contact.restitution), "friction": case.contact.friction},
         "walls": [dict(w, friction=case.wall_friction(k)) for k, w in enumerate(walls)],
-        "sinks": [{"region": list(s.region), "reinsert_region": None if s.reinsert_region is None
-                   else list(s.reinsert_region)} for s in case.sinks],
+        "sinks": sink_tables(case),
         "free_walls": wall_tuples(case), "seed": SEED, "tries": TRIES,
         "sink_period": 1 if len(case.bodies) <= PER_STEP_MAX_BODIES else SINK_PERIOD,
     }

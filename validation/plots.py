@@ -194,8 +194,8 @@ def frontier(points: list, path: Path) -> Path:
 
 
 def silo(result, path: Path) -> Path:
-    """Discharge rate W against D − k d (k of the 3/2 fit), log-log: each engine's and shape's runs with
-    their standard errors, the 3/2 fit and the free fit; W/√g d^{3/2} ρ_p on the right axis's scale."""
+    """Discharge rate W against D − k d (k of the 3/2 fit with the grains' density), log-log: each engine's
+    and shape's runs with their standard errors, that fit and the free fit."""
     from .silo import DIAMETER
 
     fig = Figure(figsize=(8, 5.5), layout="constrained")

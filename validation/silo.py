@@ -57,9 +57,10 @@ MEASURE = {6: 0.6, 8: 0.45, 11: 0.3, 15: 0.25, 20: 0.2}
 """Seconds measured after the transient, per D/d: a few hundred grains at each width (the rate grows as
 (D/d − 2)^1.5: ≈ 300 grains/s at D = 6 d, ≈ 4700/s at 20 d)."""
 STEPS_PER_CONTACT = 20
-"""dt = T_c/20: 2.5 times the core's default step (T_c/50), within its accuracy limit T_c/10 and a seventh
-of the packing's stability limit; the dt family measures the first impact's restitution error there at
-about 1e-5 (docs/theory.md), far below the discharge's standard error."""
+"""dt = T_c/20 (:func:`edem.timestep.resolved_dt`; ζ < ½ here): 2.5 times the core's default step (T_c/50),
+within its accuracy limit T_c/10 and a seventh of the packing's stability limit; the dt family measures the
+first impact's restitution error there at about 1e-5 (docs/theory.md), far below the discharge's standard
+error."""
 CLOG_AFTER = 0.1
 """A run has clogged if no grain left in its last this many seconds (a few hundred mean intervals)."""
 
@@ -142,17 +143,14 @@ def silo_case(silo: Silo):
     x0, top = silo.offset * d, FILL * w
     with open(packing_path(silo.shape), newline="") as fh:
         table = list(csv.DictReader(fh))
-    bodies = []
+    window = []  # the rows whose bounding circle lies inside the silo, x from its left wall
     for row in table:
-        a = float(row["a"])
-        r = a if row["shape"] == "circle" else max(a, float(row["b"]))
-        x, y = float(row["x"]) - x0, float(row["y"])
-        if r <= x <= w - r and y <= top:
-            body = {"shape": row["shape"], "a": a, "density": float(row["density"]), "position": [x, y],
-                    "angle": float(row["angle"])}
-            if row["shape"] != "circle":
-                body["b"] = float(row["b"])
-            bodies.append(body)
+        row = {k: v if k in ("shape", "b") else float(v) for k, v in row.items()}
+        r = max(row["a"], float(row["b"] or 0.0))
+        row["x"] -= x0
+        if r <= row["x"] <= w - r and row["y"] <= top:
+            window.append(dict(row, b=row["b"] and float(row["b"])))
+    bodies = body_dicts(window)
     fill = max(b["position"][1] for b in bodies)
     half = 0.5 * (w - silo.d_over * d)
     walls = [{"point": [0.0, 0.0], "normal": [1.0, 0.0]}, {"point": [w, 0.0], "normal": [-1.0, 0.0]},
@@ -164,9 +162,9 @@ def silo_case(silo: Silo):
             "contact": CONTACT, "walls": walls, "bodies": bodies,
             "sinks": [{"region": [-w, -40 * d, 2 * w, -3 * d],
                        "reinsert_region": [d, fill + 2 * d, w - d, fill + 12 * d]}]}
-    from edem.timestep import contact_time
+    from edem.timestep import resolved_dt
 
-    data["dt"] = contact_time(case_from_dict(data, CASES / f"{silo.name}.toml")) / STEPS_PER_CONTACT
+    data["dt"] = resolved_dt(case_from_dict(data, CASES / f"{silo.name}.toml"), STEPS_PER_CONTACT)
     return case_from_dict(data, CASES / f"{silo.name}.toml")
 
 
@@ -293,8 +291,11 @@ def evaluate(runs: list[tuple], outcomes: dict):
         measured[(silo, engine)] = got
         out_runs.append((silo, engine, got, "clogged" if got.clogged else "ok",
                          f"{got.exits} grains measured"))
-    phi = {shape: packing_fraction(case) for silo, case, engine in runs if not silo.offset
-           for shape in (silo.shape,)}
+    widest = {}  # each shape's fill as its widest silo holds it
+    for silo, case, _ in runs:
+        if not silo.offset and silo.d_over >= widest.get(silo.shape, (0, None))[0]:
+            widest[silo.shape] = (silo.d_over, case)
+    phi = {shape: packing_fraction(case) for shape, (_, case) in widest.items()}
     fits = {}
     disc = [(s.d_over, m) for (s, e), m in sorted(measured.items(), key=lambda kv: kv[0][0].d_over)
             if e == "edem" and s.shape == "circle" and not s.offset and not m.clogged]
