@@ -18,7 +18,7 @@ import numpy as np
 from .errors import CaseError
 from .shapes import RECTANGLE, SHAPE_CODES, Shape
 
-DAMPING_MASSES = ("contact", "translational")
+DAMPING_MASSES = ("contact", "translational", "stick-slip")
 WALL_POINTS = ("deepest", "mid-overlap")
 IMPACTS = ("all", "none")
 """What a run records of its contact episodes: every one (summary.json's ``impacts``), or none."""

@@ -16,19 +16,24 @@ dashpot by w = ½ + min(1, τ/dt), with τ = δ/δ̇ from the depth and the half
 velocity): the window's share after the start, plus what the window of step n missed when τ > dt/2. Every
 other step has w = 1, and the contacts at a run's first force evaluation too (they act from t = 0). The
 spring's force starts continuously (a kink only) and the clipped end is continuous in force, so both
-leave O(dt²). Measured (``tests/test_timestep.py``): the dt family's fitted order of a damped contact 2.1
-for a circle and 2.2 for an untilted ellipse, an e = 0.5 circle within 0.05 % of e at the default dt (first
-order before: −0.6 %); an ellipse that turns during its contact still fits 1.1 (an O(dt) error of the
-rotation's coupling, ~1e-5 of v0 at T_c/50, not found yet).
+leave O(dt²). Measured (``tests/test_timestep.py``): the dt family's worst error over 16 placements of the
+contact on the step grid (where it starts × the fraction of a step it lasts) falls as dt², fitted order 2.00
+for a circle, 1.99 for an untilted ellipse and 2.05 for an ellipse turning in its contact; an e = 0.5
+circle within 0.05 % of e at the default dt (first order before: −0.6 %). The start's and the end's errors
+cancel or add with the fraction of a step the contact lasts, so a single run per dt is erratic (1.09 for
+the turning ellipse).
 
 Which mass (``damping_mass = "contact"``, the default): the dashpot is sized with the contact's effective
 normal mass m_n = 1/(1/m_i + 1/m_j + (r_i×n)²/I_i + (r_j×n)²/I_j), the frictionless one, whatever the
-contact's stick/slip state. (A sticking contact with a rigid tangential constraint sees the Schur complement
-1/(W_nn − W_nt²/W_tt) of its mobility matrix instead, and a sliding one 1/(W_nn − μ s W_nt); using those
-brought a k_t/k_n = 100 stick case to rigid theory, but at the default k_t/k_n = 1 the tangential spring is
-compliant, the rigid-stick mass over-damps the rebound (−8 to −13 % in the friction cases' vy⁺) and the
-core left the same-law yade-levelset reference: not kept; README, Limitations.) The translational reduced
-mass (``"translational"``) ignores lever arms, as defined.
+contact's stick/slip state; the translational reduced mass (``"translational"``) ignores lever arms, as
+defined. ``"stick-slip"`` follows the state, from the contact's mobility W (normal, tangential t = (−n_y,
+n_x), coupling W_nt = Σ (r×n)(r·n)/I): while the trial tangential force is within the Coulomb cap of the
+sticking force, the mass of the normal mode of the two springs on W (:func:`_sticking_mobility`: the
+frictionless mass as k_t → 0, the rigid-stick Schur complement 1/(W_nn − W_nt²/W_tt) as k_t → ∞); while it
+slides, 1/(W_nn + μσW_nt), σ the friction force's sign along t; the mobility kept ≥ W_nn/4
+(:data:`SLIDING_MOBILITY_FLOOR`). At k_t/k_n = 100 it meets rigid stick-and-slip theory within 1 % of v0
+(``tests/test_explanations.py``); at the default k_t/k_n = 1 it damps frictional impacts more than the
+default mass, and no rigid theory decides between them (README, Force law).
 
 Where (``wall_point``): a wall contact's force acts, and its velocity is taken, at the body's deepest point
 in the wall (``"deepest"``, the default: the seed's contact point) or half the depth back along the normal
@@ -55,6 +60,11 @@ from .jit import hypot, inline, kernel
 
 P_K, P_KT, P_ZETA, P_MU, P_DT, P_GX, P_GY, P_CONTACT_MASS, P_SKIN, P_WALL_SHIFT = range(10)
 """Indices of the law's parameters in ``par`` (the kernels' and the reference loop's)."""
+TRANSLATIONAL, CONTACT, STICK_SLIP = 0.0, 1.0, 2.0
+"""``par[P_CONTACT_MASS]``: which mass sizes the dashpot (``damping_mass``)."""
+SLIDING_MOBILITY_FLOOR = 0.25
+"""The stick/slip mass's mobility is at least this × the frictionless W_nn (the mass at most 4 m_n): a
+sliding contact's W_nn + μσW_nt falls to 0 at Painlevé's paradox."""
 PERSISTENT, NEW = 0, 1
 """A contact at a step: there the step before (or at the run's first force evaluation), or new."""
 
@@ -64,7 +74,8 @@ def parameters(law, zeta: float, dt: float, gravity=(0.0, 0.0), skin: float = 0.
     par = np.zeros(10)
     par[[P_K, P_KT, P_ZETA, P_MU, P_DT, P_GX, P_GY, P_SKIN]] = (
         law.stiffness, law.tangential_stiffness, zeta, law.friction, dt, gravity[0], gravity[1], skin)
-    par[P_CONTACT_MASS] = 1.0 if law.damping_mass == "contact" else 0.0
+    par[P_CONTACT_MASS] = {"translational": TRANSLATIONAL, "contact": CONTACT, "stick-slip": STICK_SLIP}[
+        law.damping_mass]
     par[P_WALL_SHIFT] = 0.5 if law.wall_point == "mid-overlap" else 0.0
     return par
 
@@ -92,6 +103,15 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
         arms += cross_j * cross_j * inv_ij
         vrx, vry = vrx + vj[0] - vj[2] * rjy, vry + vj[1] + vj[2] * rjx
         prx, pry = prx + pj[0] - pj[2] * rjy, pry + pj[1] + pj[2] * rjx
+    # the lever arms' share of the tangential mobility (r×t = r·n for t = (−n_y, n_x)) and of the coupling
+    tangential = coupling = 0.0
+    if par[P_CONTACT_MASS] == STICK_SLIP:
+        along_i = rix * nx + riy * ny
+        tangential, coupling = along_i * along_i * inv_ii, cross_i * along_i * inv_ii
+        if not wall:
+            along_j = rjx * nx + rjy * ny
+            tangential += along_j * along_j * inv_ij
+            coupling += cross_j * along_j * inv_ij
     vn = vrx * nx + vry * ny
     approach = -(prx * nx + pry * ny)
     weight, slid = 1.0, dt
@@ -109,7 +129,13 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
     ftx, fty = -kt * xi0, -kt * xi1
     size = hypot(ftx, fty)
     rate = 2.0 * zeta * weight * approach  # times √(k m): the dashpot's force
-    mobility = inv_mass + (arms if par[P_CONTACT_MASS] != 0.0 else 0.0)  # 1/m of the dashpot's mass m
+    mobility = inv_mass + (arms if par[P_CONTACT_MASS] != TRANSLATIONAL else 0.0)  # 1/m of the dashpot's m
+    if par[P_CONTACT_MASS] == STICK_SLIP:
+        frictionless = mobility
+        mobility = _sticking_mobility(mobility, inv_mass + tangential, coupling, k, kt)
+        if size > mu * max(0.0, k * depth + rate * math.sqrt(k / mobility)):  # it slides: along ft
+            mobility = frictionless + mu * (fty * nx - ftx * ny) / size * coupling
+        mobility = max(mobility, SLIDING_MOBILITY_FLOOR * frictionless)
     fn = max(0.0, k * depth + rate * math.sqrt(k / mobility))
     cap = mu * fn
     if size > cap:
@@ -121,3 +147,17 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
 
 
 contact_force = kernel(_contact_force.py_func)
+
+
+@inline
+def _sticking_mobility(w_nn, w_tt, w_nt, k, kt):
+    """1/m of a sticking contact's normal mode: the contact's normal spring k and tangential spring kt on
+    the bodies' mobility W (normal, tangential, coupling) oscillate in the modes of W·diag(k, kt); the mode
+    that becomes the normal one as the coupling vanishes has ω² = λ, and m = k/λ. λ → k·W_nn as kt → 0
+    (the frictionless mass) and → k(W_nn − W_nt²/W_tt) as kt → ∞ (the rigid-stick Schur complement)."""
+    trace = w_nn * k + w_tt * kt
+    det = k * kt * max(0.0, w_nn * w_tt - w_nt * w_nt)
+    upper = 0.5 * (trace + math.sqrt(max(0.0, trace * trace - 4.0 * det)))
+    if upper <= 0.0:
+        return w_nn
+    return (upper if w_nn * k >= w_tt * kt else det / upper) / k

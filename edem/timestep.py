@@ -24,9 +24,9 @@ of the measured thresholds).
 
 The default dt resolves the faster of the mode's two rates, the spring's ω and the dashpot's c/m = 2ζω, with
 50 steps per π: dt = T_c / (50·max(1, 2ζ)) (T_c/50 for ζ ≤ ½, i.e. e ≳ 0.3; the restitution error there is
-below 0.05 % for e = 0.5, second order in dt for a contact that does not turn; an ellipse turning during
-its contact fits order 1.1, docs/theory.md). For ζ ≫ 1 the limit is ≈ 1/(4ζω), so the
-default stays at π/25 ≈ 13 % of it whatever e. The default is also at
+below 0.05 % for e = 0.5, and second order in dt: the worst over where a contact starts and ends in its
+steps 0.14–0.29 (dt/T_c)² on the validation's first impacts, ``tests/test_timestep.py``). For ζ ≫ 1 the
+limit is ≈ 1/(4ζω), so the default stays at π/25 ≈ 13 % of it whatever e. The default is also at
 most the sampling interval and duration/1000. A dt above five times the damping-resolved default,
 T_c / (10·max(1, 2ζ)), is inaccurate: :func:`verlet_restitution` gives the first-impact restitution the
 integrator then produces.
@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 
+from .forces import SLIDING_MOBILITY_FLOOR
 from .restitution import damping_ratio
 from .shapes import CIRCLE, ELLIPSE
 
@@ -120,11 +121,14 @@ def verlet_restitution(zeta: float, omega_dt: float, phase: float = 0.0) -> floa
 
 
 def worst_damping_ratio(case) -> float:
-    """The largest ζ of any mode: the target ζ, raised by √(M_n·m_t) where the translational mass sizes it."""
+    """The largest ζ of any mode: the target ζ, raised by √(M_n·m_t) where the translational mass sizes it,
+    and by 2 for the stick/slip mass (at most 4 m_n, :data:`edem.forces.SLIDING_MOBILITY_FLOOR`)."""
     zeta = damping_ratio(case.contact.restitution)
     if case.contact.damping_mass == "translational":
         worst = max(_mobilities(b)[0] * b.mass for b in case.bodies)
         zeta *= math.sqrt(worst)
+    elif case.contact.damping_mass == "stick-slip":
+        zeta /= math.sqrt(SLIDING_MOBILITY_FLOOR)
     return zeta
 
 

@@ -202,6 +202,10 @@ def run(case, resolution: int = DEFAULT_RESOLUTION, *, timeout: float = DEFAULT_
     if resolution < 1:
         raise EngineRefusal(f"yade-levelset: the resolution must be a positive number of grid steps per "
                             f"semi-minor axis, got {resolution}")
+    if case.contact.damping_mass == "stick-slip":
+        raise EngineRefusal("yade-levelset: contact.damping_mass = \"stick-slip\" changes a contact's "
+                            "dashpot with its stick/slip state at every step; YADE's cn is set once per "
+                            "contact")
     refuse_segments_and_sinks("yade-levelset", case, "YADE has no facet–level-set contact "
                               "(Ig2_Facet_LevelSet); a segment would need a level-set box with rounded "
                               "ends and both faces")

@@ -272,3 +272,35 @@ def test_frictionless_dashpot_mass_explains_the_high_stick_rebound():
     print(f"vy+: core {impact['post']['vy']:.5f}, rigid stick at e = 0.5 {rigid[0.5]['vy']:.5f} "
           f"({off[0.5]:.3%} of v0), at e' = {e_eff:.4f} {rigid[e_eff]['vy']:.5f} ({off[e_eff]:.3%} of v0)")
     assert off[e_eff] < 0.005 and off[0.5] > 4 * off[e_eff]
+
+
+@pytest.mark.parametrize("angle,friction", [(30.0, 0.5), (45.0, 0.5), (60.0, 0.5), (45.0, 0.1)])
+def test_stick_slip_dashpot_mass_meets_rigid_theory(angle, friction):
+    """``damping_mass = "stick-slip"`` (edem/forces.py): the dashpot sized with the mass of the sticking
+    contact's normal mode (of W·diag(k_n, k_t)), or the sliding one 1/(W_nn + μσW_nt). At k_t/k_n = 100 the
+    tangential spring is nearly rigid and the a/b = 1.5 drop (e 0.5) meets rigid stick-and-slip theory
+    within 1 % of v0 in vy⁺ and vx⁺ (measured 0.30–0.79 %), where the frictionless mass sticks 1.3–1.9 % high
+    (sticking poses, μ 0.5 above μ_crit ≈ 0.26); the sliding pose (μ 0.1) stays within 1 % with either."""
+    from edem_reference.impact_theory import ellipse_floor_drop
+
+    from .conftest import one_body_case
+
+    case = one_body_case(a=0.015, b=0.01, angle=angle, restitution=0.5, friction=friction, kt_ratio=100.0)
+    body = case.bodies[0]
+    got = {}
+    for mass in ("contact", "stick-slip"):
+        law = replace(case.contact, damping_mass=mass)
+        got[mass] = run_engine("edem", replace(case, contact=law)).impacts[0]
+    v0 = -got["contact"]["pre"]["vy"]
+    rigid = ellipse_floor_drop(body.shape.a, body.shape.b, body.angle, body.mass, body.inertia, v0, 0.5,
+                               friction)
+    off = {m: {k: (i["post"][k] - rigid[k]) / v0 for k in ("vx", "vy")} for m, i in got.items()}
+    sticks = rigid["mu_crit"] < friction
+    state = "sticks" if sticks else "slides"
+    print(f"tilt {angle}, mu {friction} ({state}, mu_crit {rigid['mu_crit']:.3f}): "
+          f"rigid vx+ {rigid['vx']:.4f} vy+ {rigid['vy']:.4f}; "
+          + "; ".join(f"{m}: vx+ {i['post']['vx']:.4f} ({off[m]['vx']:+.2%} of v0) vy+ {i['post']['vy']:.4f} "
+                      f"({off[m]['vy']:+.2%})" for m, i in got.items()))
+    assert max(abs(x) for x in off["stick-slip"].values()) < 0.01
+    if sticks:
+        assert off["contact"]["vy"] > 0.012

@@ -101,7 +101,7 @@ def overlapping_case(n=40, friction=0.5, seed=5):
                 walls=walls)
 
 
-@pytest.mark.parametrize("damping_mass", ["contact", "translational"])
+@pytest.mark.parametrize("damping_mass", ["contact", "translational", "stick-slip"])
 def test_forces_match_reference(damping_mass):
     """Forces and torques on 40 overlapping bodies (with walls), kernel against edem.simulate, over three
     evaluations in which the bodies move, so that the tangential springs carry over and some slide."""

@@ -53,18 +53,16 @@ def test_stability_limit_is_where_runs_blow_up(make_case, factor, outcome):
     assert (len(result.impacts) == 1) == (outcome == "rests")
 
 
-@pytest.mark.parametrize("body", [
-    "circle",
-    "untilted",
-    pytest.param("tilted", marks=pytest.mark.xfail(strict=True, reason=(
-        "fitted order 1.09: the ellipse turns during the contact and an O(dt) error is left, which depends "
-        "on where in a step the contact starts and vanishes at e = 1 (issue 11, located, not removed)"))),
-])
+@pytest.mark.parametrize("body", ["circle", "untilted", "tilted"])
 def test_damped_contact_is_second_order_in_dt(body):
     """validation's edem-dt families (e = 0.8 on a frictionless floor, gravity off, dt = T_c/s, s = 10 … 200
-    against T_c/2000) on its a/b = 2 ellipse at 30° ("tilted"), at 0° and on the equal-area circle: the first
-    impact's restitution error falls as dt², fitted order ≥ 1.8 (1.00 with the dashpot on the half-step
-    velocity). Measured: circle 2.13, untilted 2.22, tilted 1.09."""
+    against T_c/2000) on its a/b = 2 ellipse at 30° ("tilted", turning in contact), at 0° and on the
+    equal-area circle: the worst first-impact restitution error over 16 placements on the step grid (where
+    the contact starts × the fraction of a step it lasts) falls as dt², fitted order ≥ 1.8. Measured: circle
+    2.00, untilted 1.99, tilted 2.05 (1.00 with the dashpot on the half-step velocity). The tilted pose's
+    single runs (one placement per dt, as the family ran before) fit 1.09: its start and end errors cancel or
+    add with the fraction of a step the contact lasts, which drifts with dt, so one placement per dt
+    samples between 0 and the bound; that is pinned below."""
     from edem.engines import run_engine
     from edem_validation import families, metrics
 
@@ -73,14 +71,24 @@ def test_damped_contact_is_second_order_in_dt(body):
     seed = {"circle": families.equal_area_circles(seed), "untilted": families.tilted(seed, 0.0),
             "tilted": seed}[body]
     _, members = family.jobs(seed)
-    measured = {value: metrics.extract(case, run_engine(spec, case), family.groups)[family.metric]
-                for value, spec, case in members}
-    result = families.evaluate_family(family, {v: ("ok", measured[v]) for v in family.values},
-                                      measured[family.reference_value], "T_c/2000")
-    print(f"{body}: {result.message}")
-    for row in result.rows:
-        print(f"T_c/{row['value']}: {row['metric']:.7f} (error {row['error']:.2e})")
+
+    def value(case):
+        return metrics.extract(case, run_engine("edem", case), family.groups)[family.metric]
+
+    measured = {v: [value(c) for c in family.placements(case)] for v, _, case in members}
+    reference = measured[family.reference_value][0]
+    result = families.evaluate_family(family, {v: ("ok", measured[v]) for v in family.values}, reference,
+                                      "T_c/2000")
+    single = families.evaluate_family(family, {v: ("ok", measured[v][:1]) for v in family.values}, reference,
+                                      "T_c/2000")
+    print(f"{body}: worst of {len(measured[family.values[0]])} placements: {result.message}")
+    print(f"{body}: one placement per dt: fitted order {single.order:.2f}")
+    for row, one in zip(result.rows, single.rows, strict=True):
+        print(f"T_c/{row['value']}: worst error {row['error']:.2e} ({row['error'] * row['value'] ** 2:.3f} "
+              f"(dt/T_c)^2), the member's own {one['error']:.2e}")
     assert result.order >= 1.8 and result.status == "pass"
+    if body == "tilted":
+        assert single.order < 1.5
 
 
 def test_circle_rebound_within_a_thousandth_of_e_at_the_default_dt(make_case):

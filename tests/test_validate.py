@@ -289,7 +289,21 @@ def test_core_checked_against_yade_levelset_where_it_had_no_reference():
 def test_family_extrapolates_to_zero_spacing():
     """Richardson's extrapolation of the two finest members with the fitted order: exact for v = v∞ + C h."""
     fam = next(f for f in families.FAMILIES if f.name == "yade-levelset-n")
-    got = {n: ("ok", 0.25 + 1.6 / n) for n in fam.values}
+    got = {n: ("ok", [0.25 + 1.6 / n]) for n in fam.values}
     res = families.evaluate_family(fam, got, 0.25, "test")
     assert res.status == "pass" and res.order == pytest.approx(1.0)
     assert res.extrapolated == pytest.approx(0.25)
+
+
+def test_placed_family_fits_the_worst_placement():
+    """A placed family's error is the worst over each member's placements, its metric the member's own: a
+    second-order bound hidden by one placement that happens to cancel still fits order 2."""
+    fam = next(f for f in families.FAMILIES if f.name == "edem-dt-turning")
+    got = {s: ("ok", [0.5 + 0.01 / s**2 * c for c in (0.1 if s == 50 else 1.0, -2.0, 0.5)])
+           for s in fam.values}
+    res = families.evaluate_family(fam, got, 0.5, "test")
+    assert [r["error"] for r in res.rows] == pytest.approx([0.02 / s**2 for s in fam.values])
+    assert [r["metric"] for r in res.rows][2] == pytest.approx(0.5 + 0.001 / 50**2)
+    assert res.order == pytest.approx(2.0) and res.status == "pass"
+    got[50] = ("ok", [0.5, None, 0.5])
+    assert families.evaluate_family(fam, got, 0.5, "test").status == "error"

@@ -9,6 +9,7 @@ import json
 import math
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -225,6 +226,16 @@ def test_inclined_wall_beyond_its_box_reach_is_refused_naming_it():
                 walls=(FLOOR, *case.walls), gravity=case.gravity)
     with pytest.raises(EngineRefusal, match=r"wall 1 .*level-set box would have to be") as refusal:
         run(long)
+    print(refusal.value)
+
+
+def test_stick_slip_damping_mass_is_refused():
+    """The core's stick/slip dashpot mass changes with the contact's state every step; YADE's cn is set
+    once per contact, so the engine refuses the case (exit 4) instead of running another law."""
+    case = on_incline(Shape("circle", 0.01, 0.01), 0.0, gravity=(0.0, -9.81))
+    case = replace(case, contact=replace(case.contact, damping_mass="stick-slip"))
+    with pytest.raises(EngineRefusal, match=r"damping_mass = \"stick-slip\"") as refusal:
+        run(case)
     print(refusal.value)
 
 

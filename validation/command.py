@@ -57,7 +57,7 @@ class Plan:
     tolerances: object
     rows: list[tuple]  # (case, metric name, engine label): every check of the per-case tables
     families: list
-    family_jobs: dict  # family name -> {value: (case name, engine label)}
+    family_jobs: dict  # family name -> {value: [(case name, engine label) of each placement]}
     tilt_cases: list
     workers: int
     out: Path
@@ -182,9 +182,10 @@ def plan_run(args) -> Plan:
     family_jobs = {}
     for fam in chosen:
         base, members = fam.jobs(seed[fam.case])
-        family_jobs[fam.name] = {v: (case.name, engine_label(*parse_engine(spec)))
-                                 for v, spec, case in members}
-        jobs += [Job(case, spec, fam.groups) for _, spec, case in members]
+        placed = {v: (spec, fam.placements(case)) for v, spec, case in members}
+        family_jobs[fam.name] = {v: [(c.name, engine_label(*parse_engine(spec))) for c in cases]
+                                 for v, (spec, cases) in placed.items()}
+        jobs += [Job(c, spec, fam.groups) for spec, cases in placed.values() for c in cases]
         if fam.reference != "finest":
             jobs.append(Job(base, "analytic", fam.groups))
             family_jobs[fam.name]["reference"] = (base.name, "analytic")
@@ -362,11 +363,11 @@ def _family_results(plan, outcomes, measured, refs) -> list:
         members = plan.family_jobs[fam.name]
         got = {}
         for value in fam.values:
-            key = members[value]
-            outcome = outcomes[key]
-            got[value] = (outcome.status, measured.get(key, {}).get(fam.metric))
+            keys = members[value]
+            status = next((outcomes[k].status for k in keys if outcomes[k].status != "ok"), "ok")
+            got[value] = (status, [measured.get(k, {}).get(fam.metric) for k in keys])
         if fam.reference == "finest":
-            key = members[fam.reference_value]
+            key = members[fam.reference_value][0]
             ref = measured.get(key, {}).get(fam.metric)
             source = f"{key[1]} at {fam.parameter} = {fam.reference_value:g}"
         else:

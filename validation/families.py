@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from edem.restitution import clipped_restitution, damping_ratio
+from edem.restitution import clipped_duration, clipped_restitution, damping_ratio
 from edem.shapes import Shape, support_point
 from edem.timestep import contact_time
 
@@ -74,8 +74,9 @@ def tilted(case, degrees: float):
 
 def with_dt(case, steps_per_contact: float):
     """``case`` with dt = T_c / steps_per_contact (T_c: edem.timestep.contact_time)."""
-    return replace(case, name=f"{case.name}@dt{steps_per_contact:g}",
-                   dt=contact_time(case) / steps_per_contact)
+    dt = contact_time(case) / steps_per_contact
+    return replace(case, name=f"{case.name}@dt{steps_per_contact:g}", dt=dt,
+                   output_interval=max(case.output_interval, dt))  # (sampling every step, without a note)
 
 
 def with_stiffness(case, stiffness: float):
@@ -156,12 +157,58 @@ class Family:
     reference_value: float | None = None
     case: str = FAMILY_CASE
     groups: tuple = ("impact",)
+    placed: bool = False
+    """Whether each member runs in every :func:`placements` and its error is the worst of them."""
 
     def jobs(self, seed) -> tuple[object, list[tuple[object, str, object]]]:
         """The base case, and (value, engine spec, case) of every member (the "finest" reference last)."""
         base = self.prepare(seed)
         values = self.values + ((self.reference_value,) if self.reference == "finest" else ())
         return base, [(v, *self.member(base, v)) for v in values]
+
+    def placements(self, case) -> list:
+        """A member's cases: itself first, then (if ``placed``) its other placements on the step grid."""
+        return placements(case) if self.placed else [case]
+
+
+PLACEMENT_STARTS = (0.0, 0.25, 0.5, 0.75)
+"""Where in a step a placed member's contact starts: its body moved back along its approach by these
+fractions of a step's travel."""
+PLACEMENT_LENGTHS = (0.0, 0.25, 0.5, 0.75)
+"""How a placed member's contact falls on the steps: its dt shortened so that the contact lasts these
+fractions of a step longer."""
+
+
+def placements(case) -> list:
+    """``case`` and its 15 other placements on the step grid (:data:`PLACEMENT_STARTS` ×
+    :data:`PLACEMENT_LENGTHS`). A contact that starts and ends within a step carries an error at each end
+    that depends on where in its step that end falls; for a damped contact each is O(dt²), and they cancel
+    when the contact lasts a whole number of steps and add when it lasts a half more. One run per dt samples
+    that at a phase that drifts with dt (an order fitted to it is erratic: 1.09 for the tilted ellipse, whose
+    worst error over the placements falls as dt^2.00, ``tests/test_timestep.py``); the worst over the 16 is
+    the error bound at that dt. Body 0 approaches wall 0 along its normal at the case's speed."""
+    _, n, _ = _wall_frame(case)
+    body = case.bodies[0]
+    speed = abs(float(np.asarray(body.velocity, dtype=float) @ n))
+    lasts = _contact_duration(case)
+    out = []
+    for length in PLACEMENT_LENGTHS:
+        dt = case.dt / (1.0 + length * case.dt / lasts)
+        for start in PLACEMENT_STARTS:
+            if (length, start) == (0.0, 0.0):
+                out.append(case)
+                continue
+            moved = replace(body, position=tuple(np.asarray(body.position) + start * speed * dt * n))
+            out.append(replace(case, name=f"{case.name}@place{length:g},{start:g}", dt=dt,
+                               bodies=(moved, *case.bodies[1:]), duration=case.duration + dt))
+    return out
+
+
+def _contact_duration(case) -> float:
+    """The force-clipped contact time (s) of body 0 on a wall at the case's e, sized with its mass (the
+    placements need it only to spread a contact's length over a step)."""
+    omega = math.sqrt(case.contact.stiffness / case.bodies[0].mass)
+    return clipped_duration(damping_ratio(case.contact.restitution), omega)
 
 
 def _stiffer(base, k: float):
@@ -170,13 +217,27 @@ def _stiffer(base, k: float):
 
 CLUMP_STIFFNESS = 1e9
 """k_n of the clump family: its overlap (~0.04 mm) stays below the rise between neighbouring spheres."""
-def _dt_family(name: str, pose: str, prepare, expected: float, minimum: float, reason: str) -> Family:
+
+
+def _dt_family(name: str, pose: str, prepare, reason: str) -> Family:
     """The core's time-step family on the first impact ``prepare(seed)``: dt = T_c/s for s = 10 … 200 against
-    the run at T_c/2000, gravity off."""
+    the run at T_c/2000, gravity off, each member's error the worst over its 16 :func:`placements`."""
     return Family(name, f"the core: time step dt = T_c/s ({pose})", "edem", "T_c/dt", (10, 20, 50, 100, 200),
                   lambda seed: replace(prepare(seed), gravity=(0.0, 0.0)),
                   lambda base, s: ("edem", with_dt(base, s)), lambda s: 1.0 / s, "dt/T_c",
-                  "impact1_restitution", expected, minimum, "finest", reason, reference_value=2000)
+                  "impact1_restitution", 2.0, 1.8, "finest", reason, reference_value=2000, placed=True)
+
+
+_DT_REASON = (
+    "the dashpot on the predicted full-step velocity, its first step weighted by where the contact starts "
+    "(edem/forces.py), makes a damped contact second order in dt. Each member's error is the worst over 16 "
+    "placements on the step grid (4 points in a step where the contact starts × 4 fractions of a step it "
+    "lasts): the errors of the contact's start and end, O(dt²) each, depend on where in their steps they "
+    "fall and cancel or add with the fraction of a step the contact lasts, so one run per dt samples an "
+    "error that jumps between 0 and its bound (the turning ellipse's single runs fit order 1.09). Measured "
+    "against the core at T_c/2000, since the rigid limit differs by the finite-stiffness error. Gravity is "
+    "off: the velocities before and after are those of the steps around the contact, and gravity adds an "
+    "O(g·dt) error of where the contact falls in a step (1.6e-5 at T_c/200)")
 
 
 FAMILIES = (
@@ -196,22 +257,10 @@ FAMILIES = (
            "n instead of approaching the ellipse's, so the family runs at k_n = 1e9. Reference: the analytic "
            "impact at e' (YADE sizes the dashpot with the translational mass)"),
     _dt_family("edem-dt", "the ellipse lying flat",
-               lambda seed: replace(tilted(seed, 0.0), name=f"{seed.name}@flat"), 2.0, 1.8,
-               "the dashpot on the predicted full-step velocity, its first step weighted by where the "
-               "contact starts (edem/forces.py), is second order in dt for a contact whose lever arm does "
-               "not "
-               "turn (the ellipse lying flat, as a circle). Measured against the core at T_c/2000, since the "
-               "rigid limit differs by the finite-stiffness error. Gravity is off: the velocities before and "
-               "after are those of the steps around the contact, and gravity adds an O(g·dt) error of where "
-               "the contact falls in a step (1.6e-5 at T_c/200)"),
-    _dt_family("edem-dt-turning", "the ellipse at 30°, turning in contact", first_impact, 1.0, 0.8,
-               "NOT second order (issue 11, open): the tilted ellipse turns during the contact and an O(dt) "
-               "error is left, fitted 1.1 (about 1e-5 of v0 at T_c/50). Located, not removed: it depends on "
-               "where in a step the contact starts (its spread over 4 start phases falls as dt: 3.6e-5, "
-               "1.9e-5, 0.7e-5 of v0 at T_c/50, 100, 200), with either damping mass, and is gone at e = 1: "
-               "the damped contact's start or end in a step, where the lever arm turns. This check pins what "
-               "is measured, so that a change of it shows; the flat family (edem-dt) checks the second "
-               "order. Reference and gravity as there"),
+               lambda seed: replace(tilted(seed, 0.0), name=f"{seed.name}@flat"),
+               _DT_REASON + "; lying flat, its lever arm does not turn (as a circle)"),
+    _dt_family("edem-dt-turning", "the ellipse at 30°, turning in contact", first_impact,
+               _DT_REASON + "; tilted 30°, it turns during the contact, its lever arm with it"),
     Family("edem-k", "the core: stiffness k_n at dt = T_c/500", "edem", "k_n (N/m per m)",
            (1e6, 3e6, 1e7, 3e7, 1e8), first_impact, lambda base, k: ("edem", _stiffer(base, k)),
            lambda k: 1.0 / k, "1/k_n", "impact1_omega", 0.5, 0.3, "analytic",
@@ -247,14 +296,19 @@ class FamilyResult:
 
 
 def evaluate_family(family: Family, measured: dict, reference: float | None, source: str) -> FamilyResult:
-    """Errors, the fitted order and the check, from ``measured``: value -> (status, metric value or None)."""
+    """Errors, the fitted order and the check, from ``measured``: value -> (status, the metric's values in
+    the member's placements, each a float or None). A row's metric is the member's own (its first
+    placement), its error the worst over the placements."""
     rows = []
     for v in family.values:
-        status, value = measured[v]
-        if status == "ok" and value is None:
+        status, values = measured[v]
+        if status == "ok" and any(x is None for x in values):
             status = "not measured"
-        error = abs(value - reference) if value is not None and reference is not None else None
-        rows.append({"value": v, "h": family.spacing(v), "metric": value, "error": error, "status": status})
+        value = values[0]
+        error = (max(abs(x - reference) for x in values) if status == "ok" and reference is not None
+                 else None)
+        rows.append({"value": v, "h": family.spacing(v), "metric": value, "error": error, "status": status,
+                     "placements": len(values)})
     bad = sorted({r["status"] for r in rows if r["status"] != "ok"})
     if bad or reference is None:
         status = next((s for s in ("missing", "refused") if s in bad), "error")

@@ -454,7 +454,9 @@ def _convergence(doc: Doc, ev, plot_dir: Path):
         doc.p(f"Metric {fam.metric} on {fam.case}{scope}, against {_g(res.reference, 8)} from "
               f"{res.reference_source}; extrapolated to h → 0: {_g(res.extrapolated, 6)}. Expected order "
               f"{fam.expected_order:g}: {fam.reason}.")
-        doc.table([fam.parameter, f"h = {fam.spacing_label}", fam.metric, "|error|", "run"],
+        worst = (f"|error|, the worst of {res.rows[0]['placements']} placements"
+                 if res.rows and res.rows[0]["placements"] > 1 else "|error|")
+        doc.table([fam.parameter, f"h = {fam.spacing_label}", fam.metric, worst, "run"],
                   [[f"{r['value']:g}", _g(r["h"], 4), _g(r["metric"], 8), _g(r["error"], 4), r["status"]]
                    for r in res.rows])
         doc.p(f"{res.status}: {res.message}")
@@ -553,11 +555,11 @@ def _write_csvs(ev, folder: Path):
     _csv(folder / "claims.csv", ["claim", "engine", "verdict", "status", "measured"],
          [[c["claim"], c["engine"], c["verdict"], c["status"], c["detail"]] for c in ev.claims])
     _csv(folder / "convergence.csv",
-         ["family", "parameter", "value", "h", "metric", "value_of_metric", "reference", "error", "run",
-          "fitted_order", "expected_order", "extrapolated", "status"],
+         ["family", "parameter", "value", "h", "metric", "value_of_metric", "reference", "error",
+          "placements", "run", "fitted_order", "expected_order", "extrapolated", "status"],
          [[res.family.name, res.family.parameter, r["value"], r["h"], res.family.metric, r["metric"],
-           res.reference, r["error"], r["status"], res.order, res.family.expected_order, res.extrapolated,
-           res.status]
+           res.reference, r["error"], r["placements"], r["status"], res.order, res.family.expected_order,
+           res.extrapolated, res.status]
           for res in ev.family_results for r in res.rows])
 
 
