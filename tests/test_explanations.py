@@ -304,3 +304,28 @@ def test_stick_slip_dashpot_mass_meets_rigid_theory(angle, friction):
     assert max(abs(x) for x in off["stick-slip"].values()) < 0.01
     if sticks:
         assert off["contact"]["vy"] > 0.012
+
+
+@pytest.mark.parametrize("angle", [30.0, 45.0])
+def test_stick_slip_dashpot_mass_damps_more_with_a_compliant_tangential_spring(angle):
+    """Why ``"stick-slip"`` is not the default (README, Force law): at the seed's k_t/k_n = 1 the sticking
+    contact's normal-mode mass is heavier than the frictionless one, so the a/b = 1.5 drop (e 0.5, μ 0.5)
+    rebounds lower: vy⁺ 6 % of v0 below rigid stick theory against 2–3 % with the default (measured), a
+    difference of more than 2 % of v0 that no rigid reference can settle at this compliance."""
+    from edem_reference.impact_theory import ellipse_floor_drop
+
+    from .conftest import one_body_case
+
+    case = one_body_case(a=0.015, b=0.01, angle=angle, restitution=0.5, friction=0.5, kt_ratio=1.0)
+    body = case.bodies[0]
+    post = {}
+    for mass in ("contact", "stick-slip"):
+        law = replace(case.contact, damping_mass=mass)
+        impact = run_engine("edem", replace(case, contact=law)).impacts[0]
+        post[mass], v0 = impact["post"]["vy"], -impact["pre"]["vy"]
+    rigid = ellipse_floor_drop(body.shape.a, body.shape.b, body.angle, body.mass, body.inertia, v0, 0.5, 0.5)
+    print(f"tilt {angle}: vy+ rigid {rigid['vy']:.4f}, " + ", ".join(
+        f"{m} {v:.4f} ({(v - rigid['vy']) / v0:+.2%} of v0)" for m, v in post.items()))
+    assert post["contact"] - post["stick-slip"] > 0.02 * v0
+    assert -0.04 < (post["contact"] - rigid["vy"]) / v0 < 0.0
+    assert (post["stick-slip"] - rigid["vy"]) / v0 < -0.05

@@ -87,6 +87,7 @@ def test_damped_contact_is_second_order_in_dt(body):
         print(f"T_c/{row['value']}: worst error {row['error']:.2e} ({row['error'] * row['value'] ** 2:.3f} "
               f"(dt/T_c)^2), the member's own {one['error']:.2e}")
     assert result.order >= 1.8 and result.status == "pass"
+    assert all(row["error"] * row["value"] ** 2 < 0.35 for row in result.rows)  # the bound's (dt/T_c)² factor
     if body == "tilted":
         assert single.order < 1.5
 
