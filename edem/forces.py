@@ -28,8 +28,8 @@ normal mass m_n = 1/(1/m_i + 1/m_j + (r_i×n)²/I_i + (r_j×n)²/I_j), the frict
 contact's stick/slip state; the translational reduced mass (``"translational"``) ignores lever arms, as
 defined. ``"stick-slip"`` follows the state, from the contact's mobility W (normal, tangential t = (−n_y,
 n_x), coupling W_nt = Σ (r×n)(r·n)/I): while the trial tangential force is within the Coulomb cap of the
-sticking force, the mass of the normal mode of the two springs on W (:func:`_sticking_mobility`: the
-frictionless mass as k_t → 0, the rigid-stick Schur complement 1/(W_nn − W_nt²/W_tt) as k_t → ∞); while it
+sticking force, 1/(W_nn − W_nt²/(W_tt + W_nn k_n/k_t)) (:func:`_sticking_mobility`: the frictionless mass
+as k_t → 0, the rigid-stick Schur complement 1/(W_nn − W_nt²/W_tt) as k_t → ∞); while it
 slides, 1/(W_nn + μσW_nt), σ the friction force's sign along t; the mobility kept ≥ W_nn/4
 (:data:`SLIDING_MOBILITY_FLOOR`). At k_t/k_n = 100 it meets rigid stick-and-slip theory within 1 % of v0
 (``tests/test_explanations.py``); at the default k_t/k_n = 1 it damps frictional impacts more than the
@@ -130,7 +130,7 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
     size = hypot(ftx, fty)
     rate = 2.0 * zeta * weight * approach  # times √(k m): the dashpot's force
     mobility = inv_mass + (arms if par[P_CONTACT_MASS] != TRANSLATIONAL else 0.0)  # 1/m of the dashpot's m
-    if par[P_CONTACT_MASS] == STICK_SLIP:
+    if par[P_CONTACT_MASS] == STICK_SLIP and mu > 0.0:  # (frictionless: nothing sticks, m_n)
         frictionless = mobility
         mobility = _sticking_mobility(mobility, inv_mass + tangential, coupling, k, kt)
         if size > mu * max(0.0, k * depth + rate * math.sqrt(k / mobility)):  # it slides: along ft
@@ -151,13 +151,9 @@ contact_force = kernel(_contact_force.py_func)
 
 @inline
 def _sticking_mobility(w_nn, w_tt, w_nt, k, kt):
-    """1/m of a sticking contact's normal mode: the contact's normal spring k and tangential spring kt on
-    the bodies' mobility W (normal, tangential, coupling) oscillate in the modes of W·diag(k, kt); the mode
-    that becomes the normal one as the coupling vanishes has ω² = λ, and m = k/λ. λ → k·W_nn as kt → 0
-    (the frictionless mass) and → k(W_nn − W_nt²/W_tt) as kt → ∞ (the rigid-stick Schur complement)."""
-    trace = w_nn * k + w_tt * kt
-    det = k * kt * max(0.0, w_nn * w_tt - w_nt * w_nt)
-    upper = 0.5 * (trace + math.sqrt(max(0.0, trace * trace - 4.0 * det)))
-    if upper <= 0.0:
-        return w_nn
-    return (upper if w_nn * k >= w_tt * kt else det / upper) / k
+    """1/m of a sticking contact's dashpot: the tangential degree of freedom eliminated from the contact's
+    mobility W (normal, tangential, coupling) as a Schur complement, W_nn − W_nt²/(W_tt + W_nn·k/kt), the
+    tangential spring's compliance 1/kt seen over the normal contact's time scale 1/ω² = 1/(k W_nn) adding
+    W_nn·k/kt to the tangential mobility. Monotone in kt from the frictionless W_nn (kt → 0) to the
+    rigid-stick complement W_nn − W_nt²/W_tt (kt → ∞), and W_nn when nothing couples (W_nt = 0)."""
+    return w_nn - w_nt * w_nt / (w_tt + w_nn * k / kt) if kt > 0.0 else w_nn

@@ -274,12 +274,27 @@ def test_frictionless_dashpot_mass_explains_the_high_stick_rebound():
     assert off[e_eff] < 0.005 and off[0.5] > 4 * off[e_eff]
 
 
+def test_sticking_mobility_spans_the_frictionless_and_the_rigid_stick_masses():
+    """The sticking contact's dashpot mobility (edem.forces._sticking_mobility) on a mobility W with W_nn = 3,
+    W_tt = 5, W_nt = 2 (per kg): W_nn as k_t → 0, the Schur complement W_nn − W_nt²/W_tt = 2.2 as k_t → ∞,
+    falling monotonically in between, and W_nn at every k_t when nothing couples (W_nt = 0, a circle)."""
+    from edem.forces import _sticking_mobility
+
+    k = 1e7
+    values = [_sticking_mobility(3.0, 5.0, 2.0, k, k * r) for r in (1e-9, 0.1, 1.0, 10.0, 1e9)]
+    print("mobility at k_t/k_n = 1e-9, 0.1, 1, 10, 1e9:", [f"{v:.6f}" for v in values])
+    assert values[0] == pytest.approx(3.0, rel=1e-6) and values[-1] == pytest.approx(2.2, rel=1e-6)
+    assert all(2.2 < v < 3.0 for v in values[1:-1]) and values == sorted(values, reverse=True)
+    assert all(_sticking_mobility(3.0, 5.0, 0.0, k, k * r) == pytest.approx(3.0, rel=1e-12)
+               for r in (1e-3, 0.5, 1.0, 100.0))
+
+
 @pytest.mark.parametrize("angle,friction", [(30.0, 0.5), (45.0, 0.5), (60.0, 0.5), (45.0, 0.1)])
 def test_stick_slip_dashpot_mass_meets_rigid_theory(angle, friction):
-    """``damping_mass = "stick-slip"`` (edem/forces.py): the dashpot sized with the mass of the sticking
-    contact's normal mode (of W·diag(k_n, k_t)), or the sliding one 1/(W_nn + μσW_nt). At k_t/k_n = 100 the
+    """``damping_mass = "stick-slip"`` (edem/forces.py): the dashpot sized with the sticking contact's mass
+    1/(W_nn − W_nt²/(W_tt + W_nn k_n/k_t)), or the sliding one 1/(W_nn + μσW_nt). At k_t/k_n = 100 the
     tangential spring is nearly rigid and the a/b = 1.5 drop (e 0.5) meets rigid stick-and-slip theory
-    within 1 % of v0 in vy⁺ and vx⁺ (measured 0.30–0.79 %), where the frictionless mass sticks 1.3–1.9 % high
+    within 1 % of v0 in vy⁺ and vx⁺ (measured 0.05–0.79 %), where the frictionless mass sticks 1.3–1.9 % high
     (sticking poses, μ 0.5 above μ_crit ≈ 0.26); the sliding pose (μ 0.1) stays within 1 % with either."""
     from edem_reference.impact_theory import ellipse_floor_drop
 
@@ -309,9 +324,9 @@ def test_stick_slip_dashpot_mass_meets_rigid_theory(angle, friction):
 @pytest.mark.parametrize("angle", [30.0, 45.0])
 def test_stick_slip_dashpot_mass_damps_more_with_a_compliant_tangential_spring(angle):
     """Why ``"stick-slip"`` is not the default (README, Force law): at the seed's k_t/k_n = 1 the sticking
-    contact's normal-mode mass is heavier than the frictionless one, so the a/b = 1.5 drop (e 0.5, μ 0.5)
-    rebounds lower: vy⁺ 6 % of v0 below rigid stick theory against 2–3 % with the default (measured), a
-    difference of more than 2 % of v0 that no rigid reference can settle at this compliance."""
+    contact's mass is heavier than the frictionless one, so the a/b = 1.5 drop (e 0.5, μ 0.5)
+    rebounds lower: vy⁺ 4.2–4.9 % of v0 below rigid stick theory against 2.2–2.9 % with the default
+    (measured), a difference of about 2 % of v0 that no rigid reference can settle at this compliance."""
     from edem_reference.impact_theory import ellipse_floor_drop
 
     from .conftest import one_body_case
@@ -326,6 +341,6 @@ def test_stick_slip_dashpot_mass_damps_more_with_a_compliant_tangential_spring(a
     rigid = ellipse_floor_drop(body.shape.a, body.shape.b, body.angle, body.mass, body.inertia, v0, 0.5, 0.5)
     print(f"tilt {angle}: vy+ rigid {rigid['vy']:.4f}, " + ", ".join(
         f"{m} {v:.4f} ({(v - rigid['vy']) / v0:+.2%} of v0)" for m, v in post.items()))
-    assert post["contact"] - post["stick-slip"] > 0.02 * v0
-    assert -0.04 < (post["contact"] - rigid["vy"]) / v0 < 0.0
-    assert (post["stick-slip"] - rigid["vy"]) / v0 < -0.05
+    assert post["contact"] - post["stick-slip"] > 0.015 * v0
+    assert -0.035 < (post["contact"] - rigid["vy"]) / v0 < 0.0
+    assert (post["stick-slip"] - rigid["vy"]) / v0 < -0.04
