@@ -103,15 +103,6 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
         arms += cross_j * cross_j * inv_ij
         vrx, vry = vrx + vj[0] - vj[2] * rjy, vry + vj[1] + vj[2] * rjx
         prx, pry = prx + pj[0] - pj[2] * rjy, pry + pj[1] + pj[2] * rjx
-    # the lever arms' share of the tangential mobility (r×t = r·n for t = (−n_y, n_x)) and of the coupling
-    tangential = coupling = 0.0
-    if par[P_CONTACT_MASS] == STICK_SLIP:
-        along_i = rix * nx + riy * ny
-        tangential, coupling = along_i * along_i * inv_ii, cross_i * along_i * inv_ii
-        if not wall:
-            along_j = rjx * nx + rjy * ny
-            tangential += along_j * along_j * inv_ij
-            coupling += cross_j * along_j * inv_ij
     vn = vrx * nx + vry * ny
     approach = -(prx * nx + pry * ny)
     weight, slid = 1.0, dt
@@ -131,8 +122,15 @@ def _contact_force(nx, ny, px, py, depth, xi0, xi1, mu, par, wall, age, xi, yi, 
     rate = 2.0 * zeta * weight * approach  # times √(k m): the dashpot's force
     mobility = inv_mass + (arms if par[P_CONTACT_MASS] != TRANSLATIONAL else 0.0)  # 1/m of the dashpot's m
     if par[P_CONTACT_MASS] == STICK_SLIP and mu > 0.0:  # (frictionless: nothing sticks, m_n)
+        # the tangential mobility (r×t = r·n for t = (−n_y, n_x)) and the coupling W_nt
+        along_i = rix * nx + riy * ny
+        tangential, coupling = inv_mass + along_i * along_i * inv_ii, cross_i * along_i * inv_ii
+        if not wall:
+            along_j = rjx * nx + rjy * ny
+            tangential += along_j * along_j * inv_ij
+            coupling += cross_j * along_j * inv_ij
         frictionless = mobility
-        mobility = _sticking_mobility(mobility, inv_mass + tangential, coupling, k, kt)
+        mobility = _sticking_mobility(mobility, tangential, coupling, k, kt)
         if size > mu * max(0.0, k * depth + rate * math.sqrt(k / mobility)):  # it slides: along ft
             mobility = frictionless + mu * (fty * nx - ftx * ny) / size * coupling
         mobility = max(mobility, SLIDING_MOBILITY_FLOOR * frictionless)
