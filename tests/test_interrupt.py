@@ -46,21 +46,23 @@ def wait_for(predicate, timeout: float) -> float | None:
     return None
 
 
-STARTED: list[int] = []
-"""Process groups this module started: killed after each test, so a failing test leaves none behind."""
+STARTED: list[subprocess.Popen] = []
+"""The processes this module started, each in its own process group: their groups are killed and they are
+reaped after each test, so a failing test leaves no process (nor a Popen still running) behind."""
 
 
 @pytest.fixture(autouse=True)
 def _no_leftovers():
     yield
     while STARTED:
-        pgid = STARTED.pop()
-        if group(pgid):
-            print(f"killing the leftover process group {pgid}: {group(pgid)}")
+        proc = STARTED.pop()
+        if group(proc.pid):
+            print(f"killing the leftover process group {proc.pid}: {group(proc.pid)}")
             try:
-                os.killpg(pgid, signal.SIGKILL)
+                os.killpg(proc.pid, signal.SIGKILL)
             except ProcessLookupError:  # it ended meanwhile
                 pass
+        proc.communicate(timeout=30)
 
 
 def start(argv, tmp_path):
@@ -69,7 +71,7 @@ def start(argv, tmp_path):
     (tmp_path / "tmp").mkdir(exist_ok=True)
     proc = subprocess.Popen([EDEM, *argv], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
-    STARTED.append(proc.pid)
+    STARTED.append(proc)
     return proc
 
 
@@ -185,7 +187,7 @@ def test_a_pool_worker_stopped_by_sigterm_exits_at_once_and_cleans_up(where, tmp
     env = dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
     worker = subprocess.Popen([sys.executable, "-c", WORKER, where], env=env, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True, start_new_session=True)
-    STARTED.append(worker.pid)
+    STARTED.append(worker)
     assert worker.stdout.readline() == "ready\n"
     time.sleep(0.5)
     children = [pid for pid, _ in group(worker.pid) if pid != worker.pid]
@@ -199,3 +201,48 @@ def test_a_pool_worker_stopped_by_sigterm_exits_at_once_and_cleans_up(where, tmp
     assert len(folders) == 1 and len(children) == (1 if where == "child" else 0)
     assert worker.returncode == 128 + signal.SIGTERM and seconds < 1.0 and err == ""
     assert group(worker.pid) == [] and os.listdir(tmp_path / "tmp") == []
+
+
+SPINNER = """
+import numba
+
+@numba.njit
+def _spin(n):
+    x = 0.5
+    for _ in range(n):
+        x = 3.9 * x * (1.0 - x)
+    return x
+
+def spin(n):
+    _spin(1)   # compiled now: the loop starts right after the line
+    print("spinning", flush=True)
+    return _spin(n)
+"""
+POOL = """
+from edem_validation.runner import worker_pool
+import spinner
+with worker_pool(2) as pool:
+    print("pool", flush=True)
+    jobs = [pool.submit(spinner.spin, 10**12) for _ in range(2)]
+    print(jobs[0].result())
+"""
+
+
+def test_a_pool_worker_in_compiled_code_dies_with_its_parent(tmp_path):
+    """SIGKILL of the parent while both pool workers run a compiled (numba) loop: both gone within 2 s. With
+    the parent's death signalled as SIGTERM, whose Python handler runs only when the loop returns (after
+    ~10^12 iterations), they ran on: what CI saw in validate (a worker alive 30 s after its parent)."""
+    (tmp_path / "spinner.py").write_text(SPINNER)
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    proc = subprocess.Popen([sys.executable, "-c", POOL], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    STARTED.append(proc)
+    lines = [proc.stdout.readline() for _ in range(3)]
+    time.sleep(0.5)
+    workers = [pid for pid, _ in group(proc.pid) if pid != proc.pid]
+    proc.kill()
+    gone = wait_for(lambda: not [pid for pid, _ in group(proc.pid) if pid in workers], 2.0)
+    print(f"lines {lines}; workers {workers}; gone {gone} s after the parent's SIGKILL; "
+          f"left {group(proc.pid)}")
+    assert lines == ["pool\n", "spinning\n", "spinning\n"]
+    assert len(workers) >= 2 and gone is not None

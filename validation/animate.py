@@ -10,8 +10,6 @@ with Pillow; the cases are drawn in a process pool of the run's workers; ``--qui
 
 from __future__ import annotations
 
-import concurrent.futures
-import multiprocessing
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +21,8 @@ from PIL import Image
 from edem.engines import parse_engine
 from edem.shapes import CIRCLE, ELLIPSE
 from edem_reference.pymunk_engine import ellipse_vertices
+
+from .runner import worker_pool
 
 FRAMES = 30
 FRAME_MS = 120
@@ -150,7 +150,6 @@ def seed_animations(ev, plot_dir: Path) -> dict[str, Path]:
     if workers <= 1:
         paths = [render(*task) for task in tasks]
     else:
-        context = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+        with worker_pool(workers) as pool:
             paths = list(pool.map(_render, tasks))
     return {sc["name"]: path for (sc, _), path in zip(tasks, paths, strict=True)}

@@ -16,6 +16,7 @@ import os
 import signal
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 from edem.engines import engine_label, parse_engine, run_engine
@@ -120,18 +121,11 @@ def run_jobs(jobs: list[Job], workers: int = 1, scheduler: str | None = None) ->
                 bar.update()
             return outcomes
         outcomes = [None] * len(jobs)
-        context = multiprocessing.get_context("spawn")
-        pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                                                      initializer=_start_worker, initargs=(os.getpid(),))
-        try:
+        with worker_pool(workers) as pool:
             futures = {pool.submit(run_job, job): k for k, job in enumerate(jobs)}
             for future in concurrent.futures.as_completed(futures):
                 outcomes[futures[future]] = future.result()
                 bar.update()
-        except BaseException:  # Ctrl-C (or a bug): stop now, not after the queued jobs
-            _stop(pool)
-            raise
-        pool.shutdown()
         return outcomes
     finally:
         bar.close()
@@ -147,13 +141,33 @@ def _on_sigterm(signum, frame):
 
 def _start_worker(parent: int) -> None:
     """A pool worker's set-up: Ctrl-C is the parent's to handle (it stops the workers); SIGTERM, from the
-    parent stopping the pool or from Linux when the parent dies, ends the worker at once, its YADE child
-    killed and its temporary folders removed (:func:`edem.safety.exit_now`); the core runs on
-    one thread unless EDEM_THREADS says otherwise."""
+    parent stopping the pool, ends the worker at once, its YADE child killed and its temporary folders
+    removed (:func:`edem.safety.exit_now`); the parent's death kills it (SIGKILL, not SIGTERM: a worker in
+    compiled code, a numba kernel or LLVM compiling one, runs no Python signal handler until that returns,
+    and CI saw one outlive its SIGKILLed parent by more than 30 s); its YADE child then dies with it (its
+    own parent-death signal) and the next edem start removes its temporary folders
+    (:func:`edem.safety.remove_stale_temp`). The core runs on one thread
+    unless EDEM_THREADS says otherwise."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_sigterm)
-    die_with_parent(signal.SIGTERM, parent)
+    die_with_parent(signal.SIGKILL, parent)
     os.environ.setdefault("EDEM_THREADS", "1")  # the workers share the cores: one thread each
+
+
+@contextmanager
+def worker_pool(workers: int):
+    """A process pool of ``workers`` edem workers (:func:`_start_worker`, spawned: no state inherited from
+    this process); on any exception in the block (Ctrl-C, a bug) its queued jobs are cancelled and its
+    workers ended at once (:func:`_stop`), else the pool is shut down when the block ends."""
+    context = multiprocessing.get_context("spawn")
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                                  initializer=_start_worker, initargs=(os.getpid(),))
+    try:
+        yield pool
+    except BaseException:  # stop now, not after the queued jobs
+        _stop(pool)
+        raise
+    pool.shutdown()
 
 
 def _stop(pool: concurrent.futures.ProcessPoolExecutor) -> None:
