@@ -204,7 +204,9 @@ def test_a_pool_worker_stopped_by_sigterm_exits_at_once_and_cleans_up(where, tmp
 
 
 SPINNER = """
+import tempfile
 import numba
+from edem import safety
 
 @numba.njit
 def _spin(n):
@@ -214,35 +216,66 @@ def _spin(n):
     return x
 
 def spin(n):
+    tempfile.mkdtemp(prefix=safety.owned_prefix("edem-yade-"))   # as a YADE job's
     _spin(1)   # compiled now: the loop starts right after the line
     print("spinning", flush=True)
     return _spin(n)
 """
 POOL = """
+import sys
 from edem_validation.runner import worker_pool
 import spinner
-with worker_pool(2) as pool:
-    print("pool", flush=True)
-    jobs = [pool.submit(spinner.spin, 10**12) for _ in range(2)]
-    print(jobs[0].result())
+try:
+    with worker_pool(2) as pool:
+        print("pool", flush=True)
+        jobs = [pool.submit(spinner.spin, 10**12) for _ in range(2)]
+        print(jobs[0].result())
+except KeyboardInterrupt:
+    sys.exit(130)
 """
 
 
-def test_a_pool_worker_in_compiled_code_dies_with_its_parent(tmp_path):
-    """SIGKILL of the parent while both pool workers run a compiled (numba) loop: both gone within 2 s. With
-    the parent's death signalled as SIGTERM, whose Python handler runs only when the loop returns (after
-    ~10^12 iterations), they ran on: what CI saw in validate (a worker alive 30 s after its parent)."""
+def spinning_pool(tmp_path):
+    """A pool of 2 edem workers (``worker_pool``), each in a numba loop of ~10^12 iterations after making a
+    temporary folder; the parent, in its own process group, and the workers' pids."""
     (tmp_path / "spinner.py").write_text(SPINNER)
-    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    (tmp_path / "tmp").mkdir()
+    env = dict(os.environ, PYTHONPATH=str(tmp_path), TMPDIR=str(tmp_path / "tmp"))
     proc = subprocess.Popen([sys.executable, "-c", POOL], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     STARTED.append(proc)
     lines = [proc.stdout.readline() for _ in range(3)]
+    assert lines == ["pool\n", "spinning\n", "spinning\n"]
     time.sleep(0.5)
     workers = [pid for pid, _ in group(proc.pid) if pid != proc.pid]
+    assert len(workers) >= 2 and len(os.listdir(tmp_path / "tmp")) == 2
+    return proc, workers
+
+
+def test_a_pool_worker_in_compiled_code_dies_with_its_parent(tmp_path):
+    """SIGKILL of the parent while both pool workers run a compiled (numba) loop: both gone within 2 s. With
+    the parent's death signalled as SIGTERM, whose Python handler runs only when the loop returns, they ran
+    on: what CI saw in validate (a worker alive 30 s after its parent). Their temporary folders stay for the
+    next start to remove (``test_validate_killed_leaves_the_report_and_no_process``)."""
+    proc, workers = spinning_pool(tmp_path)
     proc.kill()
     gone = wait_for(lambda: not [pid for pid, _ in group(proc.pid) if pid in workers], 2.0)
-    print(f"lines {lines}; workers {workers}; gone {gone} s after the parent's SIGKILL; "
-          f"left {group(proc.pid)}")
-    assert lines == ["pool\n", "spinning\n", "spinning\n"]
-    assert len(workers) >= 2 and gone is not None
+    print(f"workers {workers}; gone {gone} s after the parent's SIGKILL; left {group(proc.pid)}")
+    assert gone is not None
+
+
+def test_ctrl_c_stops_pool_workers_in_compiled_code(tmp_path):
+    """Ctrl-C of the parent while both workers run a compiled loop: they cannot run their SIGTERM handler,
+    so they are killed after the grace; the parent exits 130 within 2 s, no worker and no temporary folder
+    left (the killed workers' folders removed by the parent)."""
+    proc, workers = spinning_pool(tmp_path)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    seconds = time.monotonic() - sent
+    gone = wait_for(lambda: not group(proc.pid), 2.0)
+    left = os.listdir(tmp_path / "tmp")
+    print(f"workers {workers}; exit {proc.returncode} {seconds:.2f} s after SIGINT, all gone {gone} s after "
+          f"that; left {group(proc.pid)}, {left}; stderr {err!r}")
+    assert proc.returncode == 130 and seconds < 2.0 and err == ""
+    assert gone is not None and left == []

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from edem.engines import engine_label, parse_engine, run_engine
 from edem.errors import EdemError, EngineMissing, EngineRefusal
 from edem.output import RunResult
-from edem.safety import die_with_parent, exit_now
+from edem.safety import die_with_parent, exit_now, remove_stale_temp
 
 
 @dataclass(frozen=True)
@@ -171,7 +171,9 @@ def worker_pool(workers: int):
 
 
 def _stop(pool: concurrent.futures.ProcessPoolExecutor) -> None:
-    """Cancel the queued jobs and end the workers: SIGTERM, then SIGKILL after :data:`STOP_GRACE`."""
+    """Cancel the queued jobs and end the workers: SIGTERM, then SIGKILL after :data:`STOP_GRACE` (a worker
+    in compiled code does not run its SIGTERM handler in time); then remove the temporary folders of the
+    workers killed outright (their YADE children died with them)."""
     processes = list(pool._processes.values())  # the executor has no public handle on its workers
     manager = pool._executor_manager_thread  # (nor on its manager thread; shutdown forgets it)
     pool.shutdown(wait=False, cancel_futures=True)
@@ -184,6 +186,7 @@ def _stop(pool: concurrent.futures.ProcessPoolExecutor) -> None:
         if process.is_alive():
             process.kill()
             process.join()
+    remove_stale_temp()
     # A worker killed while it wrote its result leaves the executor's manager thread blocked for ever on
     # the rest of that message, and the interpreter joins that thread at exit: edem then hung after
     # printing its interrupted line (seen under load). The workers are gone; let exit skip that join.
