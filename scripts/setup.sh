@@ -32,3 +32,13 @@ if ! command -v chromium >/dev/null 2>&1; then
     echo "setup: installing Chromium from Debian's package (the report's browser check)" >&2
     apt_install chromium || echo "setup: chromium is missing: the report's browser check will fail as missing" >&2
 fi
+
+# The core's kernels compiled now rather than in the first run: numba caches them beside the sources
+# (edem/__pycache__); cold they take about a minute (57 s measured here), which validate's workers would
+# otherwise each spend at once, as would the test suite's subprocesses. A short bench of both core engines
+# at 1 and 2 threads compiles the one-thread and the parallel time loop; with the cache warm it takes 8 s.
+echo "setup: compiling the core's kernels if they are not cached (numba; about a minute the first time)" >&2
+warm=$(mktemp -d)
+.venv/bin/edem bench --scenes pour --sizes 300 --steps 20 --threads 1,2 --engines edem-ellipse,edem-circle \
+    --out "$warm/bench" >/dev/null || echo "setup: compiling the core's kernels failed (above)" >&2
+rm -rf "$warm"
