@@ -26,6 +26,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from contextlib import contextmanager
 from datetime import UTC, datetime
@@ -234,15 +235,21 @@ _CHILDREN: set[int] = set()
 """The children :func:`run_child` runs now: what :func:`exit_now` kills."""
 
 
-def run_child(command: list[str], timeout: float, **popen) -> subprocess.CompletedProcess:
+def run_child(command: list[str], timeout: float, on_stderr_line=None,
+              **popen) -> subprocess.CompletedProcess:
     """``subprocess.run(command, capture_output=True, text=True, timeout=timeout)`` for a child that dies with
     this process (:func:`child_guard`, also on SIGKILL) and that :func:`exit_now` kills first. The child is
-    killed and reaped on any exception (TimeoutExpired, KeyboardInterrupt), which is then raised."""
+    killed and reaped on any exception (TimeoutExpired, KeyboardInterrupt), which is then raised. With
+    ``on_stderr_line``, each line of the child's stderr is passed to it as it comes (a progress report) and
+    kept in the result's stderr unless it returns True."""
     with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                           preexec_fn=child_guard(), **popen) as proc:
         _CHILDREN.add(proc.pid)
         try:
-            out, err = proc.communicate(timeout=timeout)
+            if on_stderr_line is None:
+                out, err = proc.communicate(timeout=timeout)
+            else:
+                out, err = _relay(proc, timeout, on_stderr_line)
         except BaseException:
             proc.kill()
             proc.wait()
@@ -250,6 +257,27 @@ def run_child(command: list[str], timeout: float, **popen) -> subprocess.Complet
         finally:
             _CHILDREN.discard(proc.pid)
     return subprocess.CompletedProcess(command, proc.returncode, out, err)
+
+
+def _relay(proc: subprocess.Popen, timeout: float, on_line) -> tuple[str, str]:
+    """The child's stdout and stderr, its stderr read line by line (in a thread) and passed to ``on_line`` as
+    it comes, the lines it returns True for left out; TimeoutExpired after ``timeout`` s, also when the child
+    writes nothing."""
+    out, kept = [], []
+
+    def read_stderr():
+        for line in proc.stderr:
+            if not on_line(line.rstrip("\n")):
+                kept.append(line)
+
+    readers = [threading.Thread(target=lambda: out.append(proc.stdout.read()), daemon=True),
+               threading.Thread(target=read_stderr, daemon=True)]
+    for reader in readers:
+        reader.start()
+    proc.wait(timeout)
+    for reader in readers:
+        reader.join()
+    return "".join(out), "".join(kept)
 
 
 def exit_now(status: int) -> None:

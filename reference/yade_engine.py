@@ -35,7 +35,7 @@ import numpy as np
 from edem.case import OVERLAP_TOLERANCE, bounding_circle_pairs
 from edem.engines import engine_label
 from edem.errors import EngineFailure, EngineMissing, EngineRefusal, SimulationBlowUp
-from edem.guards import run_dt, run_steps
+from edem.guards import Progress, run_dt, run_steps
 from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
 from edem.restitution import damping_ratio
 from edem.safety import owned_prefix, run_child
@@ -43,7 +43,7 @@ from edem.shapes import CIRCLE, ELLIPSE
 from edem.sinks import SEED, TRIES
 
 from .free_place import sink_tables, wall_clearance, wall_tuples
-from .yade_worker import EXIT_NO_YADE
+from .yade_worker import EXIT_NO_YADE, PROGRESS_TAG
 
 DEBIAN_PYTHON = "/usr/bin/python3"
 YADE_PY = "/usr/lib/x86_64-linux-gnu/yade-double/py"
@@ -261,6 +261,21 @@ def material_dashpots(case, spec: dict, scale: float = 1.0) -> str:
             "otherwise")
 
 
+def _progress(spec: dict, bodies: int):
+    """A function of one of the worker's stderr lines: a line ``PROGRESS_TAG ITER`` becomes edem's progress
+    line (:class:`edem.guards.Progress`, which prints after 5 s and every 10 s) and gives True."""
+    progress = Progress(spec["steps"], bodies, spec["dt"])
+
+    def on_line(line: str) -> bool:
+        tag, _, step = line.partition(" ")
+        if tag != PROGRESS_TAG or not step.isdigit():
+            return False
+        progress.update(int(step))
+        return True
+
+    return on_line
+
+
 def _run_worker(case, label: str, spec: dict, python: str, yade_py: str, timeout: float) -> dict:
     """Run the worker on ``spec`` in a temporary folder and return its JSON output. The worker dies with this
     process (also on SIGKILL); the folder is named after this process, so that a later edem removes it if
@@ -271,7 +286,8 @@ def _run_worker(case, label: str, spec: dict, python: str, yade_py: str, timeout
         spec_path.write_text(json.dumps(spec))
         try:
             command = [python, "-I", str(WORKER), str(spec_path), str(out_path), yade_py]
-            proc = run_child(command, timeout, cwd=tmp, env=env)
+            proc = run_child(command, timeout, on_stderr_line=_progress(spec, len(case.bodies)), cwd=tmp,
+                             env=env)
         except subprocess.TimeoutExpired:
             raise EngineFailure(f"{label} on {case.name}: YADE did not finish within {timeout:g} s and was "
                                 "stopped (pass a larger timeout=)") from None

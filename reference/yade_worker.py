@@ -5,7 +5,8 @@ takes everything from the JSON that reference/yade_engine.py writes (bodies as s
 the mass and inertia to impose, walls as ``utils.wall`` arguments or, inclined, a fixed level-set box, or,
 a segment, one fixed ``utils.facet`` triangle, kn, ks, ζ and friction, the sinks). The one module it imports
 from its own folder is free_place (plain Python). It writes the trajectory samples, the contact changes, the
-final state and the sinks' exits back as JSON. Exit status: 0 done,
+final state and the sinks' exits back as JSON; while it runs, ``PROGRESS_TAG ITER`` on stderr every
+``PROGRESS_PERIOD`` wall seconds (the adapter turns them into edem's progress lines). Exit status: 0 done,
 ``EXIT_NO_YADE`` if YADE cannot be imported, 1 on any other error (traceback on stderr).
 
 Contact parameters come from the materials through YADE's series rule (a zero counts as absent): bodies and
@@ -29,6 +30,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # free_place, be
 from free_place import free_place  # noqa: E402 - plain Python, shared with the pymunk adapter
 
 EXIT_NO_YADE = 3
+PROGRESS_TAG = "edem-progress"
+PROGRESS_PERIOD = 1.0
+"""Wall seconds between the worker's progress reports (a PyRunner on ``realPeriod``: a clock read a step)."""
 CLUMP_DISCRETIZATION = 20
 """Grid YADE integrates a clump's own mass and inertia on (``own_mass``); else they are imposed (0: a sum)."""
 
@@ -361,6 +365,8 @@ def simulate(spec, yade, wrapper, utils, Vector3, Quaternion):
                                         initRun=True))
     if spec["extra_engine"]:
         engines.append(getattr(wrapper, spec["extra_engine"])())
+    __main__.edem_yade_progress = lambda: print(f"{PROGRESS_TAG} {sim.iter}", file=sys.stderr, flush=True)
+    engines.append(wrapper.PyRunner(command="edem_yade_progress()", realPeriod=PROGRESS_PERIOD))
     sim.engines = engines
     sim.dt = spec["dt"]
     steps = spec["steps"]

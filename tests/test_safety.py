@@ -6,14 +6,16 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
+import time
 
 import pytest
 
 from edem import engines
 from edem.cli import main as edem
 from edem.errors import EdemError
-from edem.safety import MARKER, check_out, write_marker
+from edem.safety import MARKER, check_out, run_child, write_marker
 from edem_validation import report
 
 from .conftest import ROOT
@@ -224,3 +226,37 @@ def test_the_next_start_removes_stale_temporary_folders_of_dead_runs(tmp_path, m
     assert edem(["run", str(case_file(tmp_path)), "--out", str(tmp_path / "out")]) == 0
     assert [p for p in stale if p.exists()] == []
     assert [p for p in kept if not p.exists()] == []
+
+
+RELAYED = "import sys, time\nfor k in range(3):\n    print(f'tick {k}', file=sys.stderr, flush=True)\n" \
+    "    time.sleep(0.2)\nprint('other', file=sys.stderr)\nprint('out')\n"
+
+
+def test_a_child_s_stderr_is_relayed_line_by_line_as_it_comes():
+    """``run_child(on_stderr_line=...)``: each stderr line reaches the callback when the child writes it (not
+    at its end), the lines it takes are left out of the result, the rest and stdout kept."""
+    seen = []
+
+    def on_line(line):
+        seen.append((line, time.monotonic()))
+        return line.startswith("tick")
+
+    start = time.monotonic()
+    proc = run_child([sys.executable, "-c", RELAYED], 30, on_stderr_line=on_line)
+    end = time.monotonic()
+    print(f"lines {[(line, round(t - start, 2)) for line, t in seen]}, done at {end - start:.2f} s")
+    assert [line for line, _ in seen] == ["tick 0", "tick 1", "tick 2", "other"]
+    assert seen[0][1] < end - 0.3   # the first tick came 0.6 s before the end, not with it
+    assert proc.returncode == 0 and proc.stderr == "other\n" and proc.stdout == "out\n"
+
+
+def test_a_silent_child_past_its_timeout_is_killed():
+    """A relayed child that writes nothing and runs past its timeout: TimeoutExpired after the timeout, the
+    child killed (no silent hang waiting for a line that never comes)."""
+    start = time.monotonic()
+    with pytest.raises(subprocess.TimeoutExpired):
+        run_child([sys.executable, "-c", "import time; time.sleep(60)"], 1.0,
+                  on_stderr_line=lambda line: True)
+    seconds = time.monotonic() - start
+    print(f"TimeoutExpired after {seconds:.2f} s")
+    assert 1.0 <= seconds < 5.0

@@ -3,11 +3,14 @@ clump's mass and inertia, a two-body collision, failures reported as errors, and
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
 
+from edem import guards
 from edem.case import Body, Case, ContactLaw, Wall, load_case
 from edem.engines import run_engine
 from edem.errors import EngineFailure, EngineMissing, EngineRefusal
@@ -155,3 +158,20 @@ def test_seed_case_runs(path, spec):
     for impact in result.impacts:
         velocities = [impact["pre"]] + ([impact["post"]] if impact["post"] is not None else [])
         assert all(math.isfinite(v) for state in velocities for v in state.values())
+
+
+def test_a_long_yade_run_prints_edem_s_progress_lines(monkeypatch, capsys):
+    """A YADE run prints edem's progress lines on stderr (not a TTY here) as the core does: simulated time,
+    steps/s, body-steps/s, ETA, from the worker's reports every second (first line after 0.5 s here instead
+    of 5 s); the worker's own report lines reach neither the user nor an error's tail."""
+    monkeypatch.setattr(guards, "PROGRESS_FIRST", 0.5)
+    monkeypatch.setattr(guards, "PROGRESS_EVERY", 0.5)
+    case = dataclasses.replace(wall_drop(0.8), duration=1.5, output_interval=0.1)
+    result = run_circle(case)
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.startswith("edem: t = ")]
+    print(f"{result.parameters.get('steps')} steps; stderr: {err!r}")
+    assert lines, err
+    line_form = r"edem: t = \S+ of 1.5 s \(\d+%\), \S+ steps/s, \S+ body-steps/s, ETA \d+ s"
+    assert all(re.fullmatch(line_form, line) for line in lines), lines
+    assert "edem-progress" not in err
