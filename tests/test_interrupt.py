@@ -128,7 +128,8 @@ def test_validate_killed_leaves_the_report_and_no_process(tmp_path):
           f"processes gone {gone} s after that; stderr: {err!r}")
     assert ready is not None
     assert proc.returncode == 130 and seconds < 2.0
-    lines = [line for line in err.strip().splitlines() if not line.startswith("edem validate: ")]  # progress
+    lines = [line for line in err.strip().splitlines()   # less the progress lines: validate's and its runs'
+             if not line.startswith(("edem validate: ", "edem: t = "))]
     assert "Traceback" not in err
     assert lines == ["edem: interrupted: stopped, the previous output is left as it was"]
     assert gone is not None, group(proc.pid)
