@@ -146,8 +146,8 @@ def _start_worker(parent: int) -> None:
     compiled code, a numba kernel or LLVM compiling one, runs no Python signal handler until that returns,
     and CI saw one outlive its SIGKILLed parent by more than 30 s); its YADE child then dies with it (its
     own parent-death signal) and the next edem start removes its temporary folders
-    (:func:`edem.safety.remove_stale_temp`). The core runs on one thread
-    unless EDEM_THREADS says otherwise."""
+    (:func:`edem.safety.remove_stale_temp`). The core runs on one thread unless EDEM_THREADS says
+    otherwise."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_sigterm)
     die_with_parent(signal.SIGKILL, parent)
