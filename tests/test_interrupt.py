@@ -65,14 +65,20 @@ def _no_leftovers():
         proc.communicate(timeout=30)
 
 
-def start(argv, tmp_path):
-    """``edem ARGV`` in its own session (process group) with its own temporary directory."""
-    env = dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
+def spawn(command, tmp_path, **env):
+    """``command`` in ``tmp_path``, in its own session (process group), with its own temporary directory
+    ``tmp_path/tmp`` and the extra environment ``env``; killed and reaped after the test."""
     (tmp_path / "tmp").mkdir(exist_ok=True)
-    proc = subprocess.Popen([EDEM, *argv], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    env = dict(os.environ, TMPDIR=str(tmp_path / "tmp"), **env)
+    proc = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
     STARTED.append(proc)
     return proc
+
+
+def start(argv, tmp_path):
+    """``edem ARGV`` (:func:`spawn`)."""
+    return spawn([EDEM, *argv], tmp_path)
 
 
 def interrupt(proc, sig=signal.SIGINT) -> tuple[float, str]:
@@ -184,11 +190,7 @@ def test_a_pool_worker_stopped_by_sigterm_exits_at_once_and_cleans_up(where, tmp
     waits for a child (YADE) or inside a finaliser. The handler once raised an exception to unwind the job:
     landing in a finaliser (pymunk's space free, logging's lock release), Python printed and ignored it, and
     the worker went on (CI: a Traceback on validate's stderr, and once a hang)."""
-    (tmp_path / "tmp").mkdir()
-    env = dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
-    worker = subprocess.Popen([sys.executable, "-c", WORKER, where], env=env, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, start_new_session=True)
-    STARTED.append(worker)
+    worker = spawn([sys.executable, "-c", WORKER, where], tmp_path)
     assert worker.stdout.readline() == "ready\n"
     time.sleep(0.5)
     children = [pid for pid, _ in group(worker.pid) if pid != worker.pid]
@@ -240,11 +242,7 @@ def spinning_pool(tmp_path):
     """A pool of 2 edem workers (``worker_pool``), each in a numba loop of ~10^12 iterations after making a
     temporary folder; the parent, in its own process group, and the workers' pids."""
     (tmp_path / "spinner.py").write_text(SPINNER)
-    (tmp_path / "tmp").mkdir()
-    env = dict(os.environ, PYTHONPATH=str(tmp_path), TMPDIR=str(tmp_path / "tmp"))
-    proc = subprocess.Popen([sys.executable, "-c", POOL], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
-    STARTED.append(proc)
+    proc = spawn([sys.executable, "-c", POOL], tmp_path, PYTHONPATH=str(tmp_path))
     lines = [proc.stdout.readline() for _ in range(3)]
     assert lines == ["pool\n", "spinning\n", "spinning\n"]
     time.sleep(0.5)

@@ -163,7 +163,8 @@ def test_seed_case_runs(path, spec):
 def test_a_long_yade_run_prints_edem_s_progress_lines(monkeypatch, capsys):
     """A YADE run prints edem's progress lines on stderr (not a TTY here) as the core does: simulated time,
     steps/s, body-steps/s, ETA, from the worker's reports every second (first line after 0.5 s here instead
-    of 5 s); the worker's own report lines reach neither the user nor an error's tail."""
+    of 5 s); the worker's own report lines do not reach the user (nor the captured stderr an error's tail
+    is cut from: ``test_a_child_s_stderr_is_relayed_line_by_line_as_it_comes``)."""
     monkeypatch.setattr(guards, "PROGRESS_FIRST", 0.5)
     monkeypatch.setattr(guards, "PROGRESS_EVERY", 0.5)
     case = dataclasses.replace(wall_drop(0.8), duration=1.5, output_interval=0.1)
