@@ -15,6 +15,11 @@ class CaseError(EdemError):
         super().__init__(f"{self.path}: {field}: {problem}")
 
 
+class UsageError(EdemError):
+    """An option or an environment variable edem reads has a value it cannot use (exit status 2, as bad
+    input); the message names it."""
+
+
 class SimulationBlowUp(EdemError):
     """The run produced non-finite numbers or gained energy it has no source for."""
 

@@ -166,15 +166,11 @@ def final_states(state: np.ndarray) -> list[dict]:
     ]
 
 
-RUN_FILES = ("trajectory.csv", "summary.json", "energy.csv", "outflow.csv")
-"""What ``edem run`` writes into its output folder (besides the manifest, :data:`edem.safety.MARKER`)."""
-
-
 def write_run(result: RunResult, out: Path, force: bool = False) -> Path:
     """Write ``trajectory.csv``, ``summary.json`` (and ``energy.csv``, and ``outflow.csv`` with sinks) into
     ``out`` atomically through :func:`edem.safety.staged`: a folder edem did not write is refused (or, with
     ``force``, moved aside)."""
-    with staged(out, "run", force=force, known=RUN_FILES, case=result.case, engine=result.engine) as tmp:
+    with staged(out, "run", force=force, case=result.case, engine=result.engine) as tmp:
         tr = result.trajectory
         table = np.column_stack([tr[c] for c in TRAJECTORY_COLUMNS]) if len(tr["t"]) else np.empty((0, 8))
         fmt = ["%.17g", "%d"] + ["%.17g"] * 6

@@ -26,7 +26,6 @@ import math
 import os
 import signal
 import subprocess
-import tempfile
 import time
 from pathlib import Path
 
@@ -38,7 +37,7 @@ from edem.errors import EngineFailure, EngineMissing, EngineRefusal, SimulationB
 from edem.guards import Progress, run_dt, run_steps
 from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
 from edem.restitution import damping_ratio
-from edem.safety import owned_prefix, run_child
+from edem.safety import run_child, temporary
 from edem.shapes import CIRCLE, ELLIPSE
 from edem.sinks import SEED, TRIES
 
@@ -83,11 +82,16 @@ def ellipse_spheres(a: float, b: float, n: int) -> list[tuple[float, float, floa
     return spheres if a >= b else [(0.0, u, r) for u, _, r in spheres]
 
 
+def rectangle_grid(a: float, b: float, n: int) -> tuple[float, int]:
+    """(sphere radius, rows) of the grid of :func:`rectangle_spheres`: n columns along the long side."""
+    r = min(max(a, b) / n, min(a, b))
+    return r, max(1, math.ceil(min(a, b) / r - 1e-9))
+
+
 def rectangle_spheres(a: float, b: float, n: int) -> list[tuple[float, float, float]]:
     """A grid of equal spheres (u, v, r) filling a 2a × 2b rectangle, n columns along its long side."""
     big, small = max(a, b), min(a, b)
-    r = min(big / n, small)
-    rows = max(1, math.ceil(small / r - 1e-9))
+    r, rows = rectangle_grid(a, b, n)
 
     def centres(half: float, count: int) -> list[float]:
         reach = half - r
@@ -104,6 +108,15 @@ def clump_spheres(body, n: int) -> list[tuple[float, float, float]]:
     if s.code == ELLIPSE:
         return ellipse_spheres(s.a, s.b, n)
     return rectangle_spheres(s.a, s.b, n)
+
+
+def sphere_count(shape, n: int) -> int:
+    """How many spheres :func:`clump_spheres` makes of a body of ``shape`` (the run budget's count of it,
+    without building them): 1 for a circle, n for an ellipse (1 if it is round), n columns × the rows of
+    :func:`rectangle_grid` for a rectangle."""
+    if shape.code == CIRCLE or (shape.code == ELLIPSE and (n == 1 or shape.a == shape.b)):
+        return 1
+    return n if shape.code == ELLIPSE else n * rectangle_grid(shape.a, shape.b, n)[1]
 
 
 FACET_HEIGHT = 4.0
@@ -281,7 +294,7 @@ def _run_worker(case, label: str, spec: dict, python: str, yade_py: str, timeout
     process (also on SIGKILL); the folder is named after this process, so that a later edem removes it if
     this process is killed (:func:`edem.safety.remove_stale_temp`)."""
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    with tempfile.TemporaryDirectory(prefix=owned_prefix("edem-yade-")) as tmp:
+    with temporary("edem-yade-") as tmp:
         spec_path, out_path = Path(tmp) / "case.json", Path(tmp) / "result.json"
         spec_path.write_text(json.dumps(spec))
         try:

@@ -3,7 +3,6 @@ one line, leave the previous output byte-identical and no temporary folder, and 
 also when the parent is killed with SIGKILL (issue 9, item 5)."""
 
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -13,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from .conftest import ROOT
+from .test_safety import VALIDATE, dead_folders
 
 EDEM = str(Path(sys.executable).with_name("edem"))
 LONG = (ROOT / "validation" / "cases" / "collide_headon.toml").read_text().replace(
@@ -100,7 +100,7 @@ def yade_running(proc) -> bool:
 
 @pytest.mark.parametrize("argv", [
     ["run", "long.toml", "--out", "out"],
-    ["run", "long.toml", "--engine", "yade-circle", "--out", "out"],
+    ["run", "long.toml", "--engine", "yade-circle", "--out", "out", "--max-body-steps", "1e12"],
     ["bench", "--sizes", "200", "--steps", "10000000", "--engines", "edem-ellipse", "--out", "out"],
 ], ids=["run-edem", "run-yade", "bench"])
 def test_ctrl_c_stops_a_long_run(argv, tmp_path):
@@ -122,7 +122,8 @@ def test_ctrl_c_stops_a_long_run(argv, tmp_path):
 def test_validate_killed_leaves_the_report_and_no_process(tmp_path):
     """SIGINT, then SIGKILL, of `edem validate --quick --workers 2` while its pool runs YADE."""
     rep = tmp_path / "rep"
-    shutil.copytree(ROOT / "reports", rep, symlinks=True)
+    made = subprocess.run([EDEM, *VALIDATE, "--out", str(rep)], capture_output=True, text=True, timeout=300)
+    assert made.returncode == 0, made.stderr
     before = tree(rep)
     argv = ["validate", "--quick", "--out", str(rep), "--workers", "2"]
 
@@ -155,8 +156,7 @@ def test_validate_killed_leaves_the_report_and_no_process(tmp_path):
     assert gone is not None
     assert tree(rep) == before
     print(f"temporary folders left by SIGKILL: {os.listdir(tmp_path / 'tmp')}")
-    stale = tmp_path / "tmp" / f"edem-yade-{proc.pid}-killed"   # as a SIGKILLed `edem run` leaves it
-    stale.mkdir()
+    dead_folders(tmp_path / "tmp", "edem-yade-")   # as a SIGKILLed `edem run` leaves it
 
     proc = start(["run", "nothing.toml"], tmp_path)   # the next start (a bad input, exit 2) cleans up
     proc.communicate(timeout=60)
@@ -170,7 +170,7 @@ import signal, sys, tempfile, time
 from edem import safety
 from edem_validation.runner import _on_sigterm
 signal.signal(signal.SIGTERM, _on_sigterm)
-tempfile.mkdtemp(prefix=safety.owned_prefix("edem-yade-"))
+safety.make_temporary(tempfile.gettempdir(), "edem-yade-")
 class Slow:
     def __del__(self):
         time.sleep(0.01)
@@ -219,7 +219,7 @@ def _spin(n):
     return x
 
 def spin(n):
-    tempfile.mkdtemp(prefix=safety.owned_prefix("edem-yade-"))   # as a YADE job's
+    safety.make_temporary(tempfile.gettempdir(), "edem-yade-")   # as a YADE job's
     _spin(1)   # compiled now: the loop starts right after the line
     print("spinning", flush=True)
     return _spin(n)

@@ -1,21 +1,22 @@
 """Nothing edem did not write is deleted or replaced, --out is checked before any run, a case name cannot
 lead the output elsewhere, bad paths and engine specs are messages with exit status 2, and stale temporary
-folders of dead runs are removed on the next start (issue 9, items 1, 5 and 6)."""
+folders of dead runs are removed on the next start (issue 9, items 1, 5 and 6; the manifest's rules of issue
+19 in tests/test_manifest.py)."""
 
 import json
-import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import pytest
 
-from edem import engines
+from edem import engines, safety
 from edem.cli import main as edem
 from edem.errors import EdemError
-from edem.safety import MARKER, check_out, run_child, write_marker
+from edem.safety import MARKER, check_out, run_child
 from edem_validation import report
 
 from .conftest import ROOT
@@ -50,12 +51,6 @@ def no_simulation(monkeypatch):
     monkeypatch.setattr(engines, "run_engine", refuse)
 
 
-def dead_pid():
-    proc = subprocess.Popen(["true"])
-    proc.wait()
-    return proc.pid
-
-
 def test_run_refuses_a_folder_edem_did_not_write(tmp_path, capsys, monkeypatch):
     out = tmp_path / "mine"
     before = user_folder(out)
@@ -63,7 +58,8 @@ def test_run_refuses_a_folder_edem_did_not_write(tmp_path, capsys, monkeypatch):
     assert edem(["run", str(case_file(tmp_path)), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     print(err)
-    assert f"--out: {out} holds data/run1.csv, which edem did not write" in err and "--force" in err
+    assert f"--out: {out} has no edem manifest ({MARKER}); it holds data/, which edem did not write" in err
+    assert "--force" in err
     assert tree(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "tiny.toml"]   # no temporary folder
 
@@ -79,34 +75,36 @@ def test_force_moves_the_folder_aside_and_never_deletes(tmp_path, capsys):
     assert f"moved it aside to {moved[0]}" in err
     manifest = json.loads((out / MARKER).read_text())
     assert manifest["kind"] == "run" and manifest["case"] == "tiny" and manifest["engine"] == "edem"
-    assert manifest["files"] == ["energy.csv", "summary.json", "trajectory.csv"]
+    assert sorted(manifest["files"]) == ["energy.csv", "summary.json", "trajectory.csv"]
+    assert manifest["folder"] == str(out) and manifest["format"] == 2
 
 
-def test_own_empty_and_unmarked_run_outputs_are_replaced(tmp_path):
+def test_own_and_empty_run_outputs_are_replaced_and_unmarked_ones_refused(tmp_path, capsys):
     case = str(case_file(tmp_path))
     (tmp_path / "empty").mkdir()
     assert edem(["run", case, "--out", str(tmp_path / "empty")]) == 0
     assert edem(["run", case, "--out", str(tmp_path / "empty")]) == 0   # its own output, marked
-    legacy = tmp_path / "legacy"   # an edem run output from before the manifest
+    legacy = tmp_path / "legacy"   # an edem run output from before the manifest: nothing says edem wrote it
     shutil.copytree(tmp_path / "empty", legacy)
     (legacy / MARKER).unlink()
-    assert edem(["run", case, "--out", str(legacy)]) == 0
-    assert (legacy / MARKER).is_file()
+    before = tree(legacy)
+    capsys.readouterr()
+    assert edem(["run", case, "--out", str(legacy)]) == 2
+    print(capsys.readouterr().err)
+    assert tree(legacy) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty", "legacy", "tiny.toml"]
 
 
 def test_a_file_added_to_an_output_folder_is_kept(tmp_path):
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "summary.json").write_text("{}")
-    write_marker(out, "run")
+    assert edem(["run", str(case_file(tmp_path)), "--out", str(out)]) == 0
     check_out(out, "run")
     (out / "notes.txt").write_text("mine")
     with pytest.raises(EdemError, match="holds notes.txt, which edem did not write"):
         check_out(out, "run")
     (out / "notes.txt").unlink()
     with pytest.raises(EdemError, match="holds the output of edem run, not of edem validate"):
-        check_out(out, "validate", known=report.KNOWN)
+        check_out(out, "validate", preserved=report.PRESERVED)
 
 
 @pytest.mark.parametrize("name", ["../../escape", "/abs/folder", "..", "two words", "a/b"])
@@ -153,6 +151,10 @@ def legacy_report(folder):
         (folder / name).write_text(name)
 
 
+VALIDATE = ["validate", "--cases", "collide_headon", "--engines", "edem,analytic", "--workers", "1"]
+"""A validate of one case, a few seconds."""
+
+
 def test_validate_refuses_a_report_folder_with_a_foreign_file(tmp_path, capsys, monkeypatch):
     import edem_validation.command
 
@@ -166,24 +168,32 @@ def test_validate_refuses_a_report_folder_with_a_foreign_file(tmp_path, capsys, 
     before = tree(rep)
     argv = ["validate", "--cases", "collide_headon", "--engines", "edem", "--workers", "1", "--out", str(rep)]
     assert edem(argv) == 2
-    assert f"--out: {rep} holds thesis.tex, which edem did not write" in capsys.readouterr().err
+    assert f"--out: {rep} has no edem manifest ({MARKER}); it holds bench/" in capsys.readouterr().err
     assert tree(rep) == before
     assert edem(["bench", "--sizes", "200", "--out", str(rep)]) == 2   # edem bench checks it too
-    assert f"--out: {rep} holds bench/bench.json, which edem did not write" in capsys.readouterr().err
+    assert f"--out: {rep} has no edem manifest" in capsys.readouterr().err
     assert tree(rep) == before
 
 
-def test_validate_replaces_its_unmarked_report_and_marks_it(tmp_path, capsys):
-    check_out(ROOT / "reports", "validate", known=report.KNOWN)   # the committed report may be replaced
+def test_the_committed_report_may_be_replaced():
+    """The README's main command replaces reports/ in a fresh clone: its manifest lists every file as it is
+    committed, and was written for reports/ of this repository (the clone's path is another)."""
+    check_out(ROOT / "reports", "validate", preserved=report.PRESERVED)
+
+
+def test_validate_replaces_its_report_and_carries_the_bench_over(tmp_path, capsys):
     rep = tmp_path / "rep"
-    legacy_report(rep)
-    argv = ["validate", "--cases", "collide_headon", "--engines", "edem,analytic", "--workers", "1"]
-    assert edem([*argv, "--out", str(rep)]) == 0
+    assert edem([*VALIDATE, "--out", str(rep)]) == 0
+    assert edem(["bench", "--sizes", "300", "--steps", "20", "--scenes", "pour", "--engines", "edem-circle",
+                 "--threads", "1", "--out", str(rep / "bench")]) == 0
+    bench = tree(rep / "bench")
+    assert edem([*VALIDATE, "--out", str(rep)]) == 0
     manifest = json.loads((rep / MARKER).read_text())
     print(capsys.readouterr().out, manifest)
     assert manifest["kind"] == "validate" and "index.md" in manifest["files"]
-    assert (rep / "bench" / "bench.json").read_text() == "bench/bench.json"   # carried over
-    assert not (rep / "plots" / "a.png").exists()   # the old report's plot, replaced with the report
+    assert manifest["preserved"] == ["bench"] and not any(f.startswith("bench/") for f in manifest["files"])
+    assert tree(rep / "bench") == bench   # carried over as it was
+    check_out(rep / "bench", "bench")   # and still the bench's own output
 
 
 @pytest.mark.parametrize("spec", ["pymunk:²", "pymunk:0", "pymunk:1", ":-1", ":abc", "pymunk:-3",
@@ -212,20 +222,37 @@ def test_bad_case_paths_are_named(tmp_path, capsys):
         assert words in err and err.count("\n") == 1
 
 
+DIES = """
+import sys
+from pathlib import Path
+from edem import safety
+for parent, prefix in zip(sys.argv[1::2], sys.argv[2::2]):
+    folder = safety.make_temporary(parent, prefix)
+    (folder / "case.json").write_text("{}")
+    print(folder.name)
+"""
+"""A process that makes temporary folders as edem does and dies without removing them (as after SIGKILL)."""
+
+
+def dead_folders(*where):
+    """The temporary folders (parent, prefix) of a process that made them and died, as Paths."""
+    names = subprocess.run([sys.executable, "-c", DIES, *map(str, where)], capture_output=True, text=True,
+                           check=True).stdout.split()
+    return [Path(parent) / name for parent, name in zip(where[::2], names, strict=True)]
+
+
 def test_the_next_start_removes_stale_temporary_folders_of_dead_runs(tmp_path, monkeypatch):
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
     (tmp_path / "tmp").mkdir()
-    dead, alive = dead_pid(), os.getpid()
-    stale = [tmp_path / "tmp" / f"edem-yade-{dead}-x1", tmp_path / "tmp" / f"edem-bench-{dead}-x2",
-             tmp_path / f".out.tmp-{dead}-x3", tmp_path / f".out.old-{dead}-x4"]
-    kept = [tmp_path / "tmp" / f"edem-yade-{alive}-y1", tmp_path / f".out.tmp-{alive}-y2",
-            tmp_path / "tmp" / "edem-yade-notapid", tmp_path / ".other.tmp-1-z"]
-    for folder in stale + kept:
-        folder.mkdir()
+    tmp = str(tmp_path / "tmp")
+    stale = dead_folders(tmp, "edem-yade-", tmp, "edem-bench-", tmp_path, ".out.tmp-", tmp_path, ".out.old-")
+    alive = [safety.make_temporary(tmp, "edem-yade-"), safety.make_temporary(tmp_path, ".out.tmp-")]
+    for folder in alive:
         (folder / "case.json").write_text("{}")
     assert edem(["run", str(case_file(tmp_path)), "--out", str(tmp_path / "out")]) == 0
+    print("left:", sorted(p.name for p in tmp_path.rglob("*")))
     assert [p for p in stale if p.exists()] == []
-    assert [p for p in kept if not p.exists()] == []
+    assert [p for p in alive if not (p / "case.json").exists()] == []
 
 
 RELAYED = "import sys, time\nfor k in range(3):\n    print(f'tick {k}', file=sys.stderr, flush=True)\n" \

@@ -24,10 +24,8 @@ from .metrics import METRICS
 from .revision import revision_text
 
 PRESERVED = ("bench",)
-"""Sub-folders of the report folder that belong to other commands (``edem bench``) and are kept."""
-KNOWN = ("index.md", "index.html", "results.csv", "claims.csv", "convergence.csv", "plots/*.png",
-         "plots/*.gif", *(f"{name}/*" for name in PRESERVED))
-"""Every file a report folder holds (what lets the report of an edem without manifests be replaced)."""
+"""Sub-folders of the report folder that belong to other commands (``edem bench``) and are carried over as
+they are (copied into the new report before it replaces the old)."""
 STATUS_ORDER = STATUSES[:9]
 """The statuses of a check, in the order the counts are listed (document.STATUSES adds the claims')."""
 FINDING_CASES = ("drop_ar20_mu05", "drop_ar15_mu05", "launch_ellipse")
@@ -633,7 +631,8 @@ def write(ev, out: Path, counts: dict, failed: list[str], force: bool = False) -
     (:func:`edem.safety.staged`: a folder edem did not write is refused, or with ``force`` moved aside)."""
     out = Path(out)
     plan = ev.plan
-    with staged(out, "validate", force=force, known=KNOWN, engines=plan.engines, quick=plan.quick) as tmp:
+    with staged(out, "validate", force=force, preserved=PRESERVED, engines=plan.engines,
+                quick=plan.quick) as tmp:
         doc = build(ev, tmp, counts, failed)
         (tmp / "index.md").write_text(doc.markdown(tmp))
         (tmp / "index.html").write_text(doc.html("edem validate"))
