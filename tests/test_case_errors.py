@@ -111,19 +111,22 @@ BAD = {
 }
 
 
-@pytest.mark.parametrize("label", sorted(BAD))
-def test_bad_input(label, tmp_path, capsys):
-    text, field, problem = BAD[label]
+def assert_refused(label, text, field, problem, tmp_path, capsys):
+    """``edem run`` of the case ``text`` is exit status 2, one line naming the file, ``field`` and
+    ``problem``, and writes nothing."""
     path = tmp_path / "case.toml"
     path.write_text(text)
-    out = tmp_path / "out"
-    status = main(["run", str(path), "--out", str(out)])
+    status = main(["run", str(path), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     print(label, "->", status, err.strip())
-    assert status == 2
-    assert str(path) in err and field in err and problem in err
-    assert not out.exists()
+    assert status == 2 and err.count("\n") == 1
+    assert f"{path}: {field}: " in err and problem in err
     assert list(tmp_path.iterdir()) == [path]
+
+
+@pytest.mark.parametrize("label", sorted(BAD))
+def test_bad_input(label, tmp_path, capsys):
+    assert_refused(label, *BAD[label], tmp_path, capsys)
 
 
 def test_bad_csv_bodies(tmp_path, capsys):
@@ -163,6 +166,15 @@ CSV_BAD = {
     "NaN typed": (CSV_HEADER + "\ncircle,0.01,,2650,0,0.05,nan,0,0,0\n", "line 2: angle", "finite"),
     "empty file": ("", "header", "empty file"),
     "not UTF-8": (CSV_HEADER + "\ncircle,0.01,,2650,0,0.05,0,0,0,0 # caf\xe9\n", "file", "not UTF-8 text"),
+    "circle with b": (CSV_HEADER + "\ncircle,0.01,-7,2650,0,0.05,0,0,0,0\n", "line 2: b", "circle has only"),
+    "angle out of range": (CSV_HEADER + "\ncircle,0.01,,2650,0,0.05,1e20,0,0,0\n", "line 2: angle",
+                           "outside"),
+    "density out of range": (CSV_HEADER + "\ncircle,0.01,,1e-322,0,0.05,0,0,0,0\n", "line 2: density",
+                             "outside"),
+    "position out of range": (CSV_HEADER + "\ncircle,0.01,,2650,0,1e300,0,0,0,0\n", "line 2: position",
+                              "outside"),
+    "long cell, not a number": (CSV_HEADER + "\ncircle,0.01,,2650," + "7" * 100_000 + "x,0.05,0,0,0,0\n",
+                                "line 2: x", "(100001 characters)"),
 }
 
 

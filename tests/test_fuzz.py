@@ -1,9 +1,12 @@
-"""Property-based fuzzing of the case loader and of ``edem run`` (issue 9): random mutations of the seed
-cases (a field deleted, replaced, retyped or added; numbers NaN, ±inf, huge, tiny, negative; random strings;
-random edits of the TOML text) and of their bodies CSVs. Whatever the input: ``load_case`` raises nothing
-but :class:`CaseError`, and ``edem run`` exits 0 or 2, or 1 for a detected blow-up with its message, never
-with a traceback, and writes nothing outside its ``--out``. Reproducible (derandomized), no example
-database, under a minute."""
+"""Property-based fuzzing of the case loader and of ``edem run`` (issues 9 and 19): random mutations of the
+seed cases (a field deleted, replaced, retyped or added; numbers NaN, ±inf, huge, tiny, negative; random
+strings; random edits of the TOML text), of their bodies CSVs, and of their walls, sinks and numbers at the
+edges (walls with huge, tiny or non-finite points and normals, copies of a wall, degenerate or huge
+segments; sinks reinserting into each other's regions or with huge coordinates; integers beyond float64 or
+beyond Python's 4300 digits, 1e-322, 5e-324, 1e308, the bounds of edem.case's ranges and just beyond).
+Whatever the input: ``load_case`` raises nothing but :class:`CaseError`, and ``edem run`` exits 0 or 2, or 1
+for a detected blow-up with its message, never with a traceback, and writes nothing outside its ``--out``.
+Reproducible (derandomized), no example database, about a minute."""
 
 import csv
 import io
@@ -35,12 +38,28 @@ NUMBERS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.integers(min_value=-(2**63), max_value=2**63 - 1),
 )
+
+
+class Literal(str):
+    """A number written into the TOML as it is: an integer of 5000 digits, which Python cannot make into
+    text (its 4300-digit limit) nor read back."""
+
+
+EDGES = st.sampled_from([10**400, -(10**400), Literal("9" * 5000), 1e-322, 5e-324, -5e-324, 1e308, -1e308,
+                         1.7e308, 1e12, 1.0000001e12, -1e12, 1e-12, 9.9e-13, 1e100, 1.1e100, 1e-100, 9e-101,
+                         1e6, -1.1e6, 0.0, -0.0, math.nan, math.inf, -math.inf])
+"""Numbers at the edges: beyond float64 and Python's integer text, denormal, at edem.case's bounds and just
+beyond them (edem.case.SIZE, COORDINATE, POSITIVE, ANGLE)."""
+PLAIN = st.floats(-0.5, 0.5)
+COORDINATES = st.one_of(PLAIN, PLAIN, PLAIN, PLAIN, EDGES)
 TEXT = st.text(max_size=12)
 SCALARS = st.one_of(NUMBERS, TEXT, st.booleans())
 VALUES = st.one_of(SCALARS, st.lists(SCALARS, max_size=3), st.dictionaries(TEXT, SCALARS, max_size=2))
 
 
 def _toml_value(value) -> str:
+    if isinstance(value, Literal):
+        return str(value)
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -132,6 +151,68 @@ def _mutate_csv(text: str, draw) -> str:
     return text
 
 
+def _numbers_in(data: dict):
+    """(container, key) of every number in the case dict, a list's items included."""
+    tables = [data] + [v for v in data.values() if isinstance(v, dict)]
+    tables += [item for v in data.values() if isinstance(v, list) for item in v if isinstance(item, dict)]
+    for table in tables:
+        for key, value in table.items():
+            if isinstance(value, int | float) and not isinstance(value, bool):
+                yield table, key
+            elif isinstance(value, list):
+                yield from ((value, k) for k, v in enumerate(value)
+                            if isinstance(v, int | float) and not isinstance(v, bool))
+
+
+def _region(draw, coordinates, near=None) -> list:
+    """[xmin, ymin, xmax, ymax] of ``coordinates``, or around ``near`` (another region) if given."""
+    if near is not None and all(type(v) is float for v in near) and draw(st.booleans()):
+        return [v + draw(st.floats(-0.05, 0.05)) for v in near]
+    x, y = [draw(coordinates), draw(coordinates)], [draw(coordinates), draw(coordinates)]
+    for pair in (x, y):
+        if not any(isinstance(v, Literal) for v in pair):
+            pair.sort()
+    return [x[0], y[0], x[1], y[1]]
+
+
+def _mutate_edges(data: dict, draw) -> dict:
+    """One to three edits at the edges: a wall added (infinite or a segment, any coordinates), a copy of
+    a wall (exact, its normal scaled, its point moved along its line, a segment reversed), a sink added
+    (possibly reinserting into another's region), two sinks reinserting into each other's regions, or a
+    number anywhere (a list's items too) replaced by an edge value."""
+    for _ in range(draw(st.integers(1, 3))):
+        walls, sinks = data.setdefault("walls", []), data.setdefault("sinks", [])
+        action = draw(st.sampled_from(["wall", "copy wall", "sink", "ping-pong", "number", "number"]))
+        if action == "wall":
+            keys = draw(st.sampled_from([("point", "normal"), ("start", "end")]))
+            walls.append({k: [draw(COORDINATES), draw(COORDINATES)] for k in keys})
+        elif action == "copy wall" and walls:
+            wall = dict(draw(st.sampled_from(walls)))
+            if "normal" in wall and draw(st.booleans()):
+                factor = draw(st.sampled_from([2.0, 1e-300, 1e300, 1.0 + 1e-12]))
+                wall["normal"] = [v * factor if isinstance(v, float) else v for v in wall["normal"]]
+            if "point" in wall and all(type(v) is float for v in wall["point"] + wall.get("normal", [])):
+                (px, py), (nx, ny), t = wall["point"], wall["normal"], draw(st.floats(-1.0, 1.0))
+                wall["point"] = [px + t * ny, py - t * nx]  # another point of its line
+            if "start" in wall and draw(st.booleans()):
+                wall["start"], wall["end"] = wall["end"], wall["start"]
+            walls.insert(draw(st.integers(0, len(walls))), wall)
+        elif action == "sink":
+            sink = {"region": _region(draw, COORDINATES)}
+            if draw(st.booleans()):
+                sink["reinsert_region"] = _region(draw, COORDINATES, sinks[0]["region"] if sinks else None)
+            sinks.append(sink)
+        elif action == "ping-pong":
+            a, b = _region(draw, PLAIN), _region(draw, PLAIN)
+            sinks += [{"region": a, "reinsert_region": b}, {"region": b, "reinsert_region": a}]
+        else:
+            places = list(_numbers_in(data))
+            if places:
+                table, key = draw(st.sampled_from(places))
+                table[key] = draw(EDGES)
+    return data
+
+
 def _files(root: Path) -> set[str]:
     return {str(p.relative_to(root)) for p in root.rglob("*")}
 
@@ -161,17 +242,21 @@ FUZZ = settings(max_examples=70, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 
-@FUZZ
-@given(data=st.data())
-def test_fuzz_case_fields(data, capsys):
-    seed = data.draw(st.sampled_from(SEEDS))
-    case = _mutate(_seed(seed), data.draw)
+def _check_mutated(seed: Path, case: dict, capsys) -> None:
+    """:func:`_check` the mutated ``case``, written with its seed's bodies CSV into a folder of its own."""
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for csv_file in seed.parent.glob(f"{seed.stem}.csv"):
             (folder / csv_file.name).write_text(csv_file.read_text())
         (folder / "case.toml").write_text(_toml(case))
         _check(folder, folder / "case.toml", capsys)
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzz_case_fields(data, capsys):
+    seed = data.draw(st.sampled_from(SEEDS))
+    _check_mutated(seed, _mutate(_seed(seed), data.draw), capsys)
 
 
 @FUZZ
@@ -200,3 +285,10 @@ def test_fuzz_bodies_csv(data, capsys):
             _mutate_csv(seed.with_suffix(".csv").read_text(), data.draw))
         (folder / "case.toml").write_text(_toml(_seed(seed)))
         _check(folder, folder / "case.toml", capsys)
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzz_walls_sinks_and_edge_numbers(data, capsys):
+    seed = data.draw(st.sampled_from(SEEDS))
+    _check_mutated(seed, _mutate_edges(_seed(seed), data.draw), capsys)

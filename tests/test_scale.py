@@ -4,6 +4,8 @@ million bodies)."""
 
 import itertools
 import math
+import time
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -42,6 +44,53 @@ def test_grid_pairs_equal_brute_force():
 def test_grid_pairs_touching_exactly():
     pos = np.array([[0.0, 0.0], [2.0, 0.0], [4.0 + 1e-9, 0.0]])
     assert circle_pairs(pos, np.ones(3)).tolist() == [[0, 1]]
+
+
+def test_mixed_sizes_cost_what_the_small_ones_cost():
+    """10,000 circles of r = 1 mm and one of 1 m 4 m below them: the grid's cell followed the largest body,
+    all 10,000 in one cell, 5e7 candidate pairs and 3.2 GB (40,000: a MemoryError). Time and peak traced
+    memory of the pair search, with and without the large circle."""
+    side = 100
+    k = np.arange(side * side)
+    small = np.column_stack([0.0025 * (k % side), 0.0025 * (k // side)])
+    figures = {}
+    for label, pos, radius in (("small only", small, np.full(len(small), 0.001)),
+                               ("with the large", np.vstack([small, [[0.0, -5.0]]]),
+                                np.append(np.full(len(small), 0.001), 1.0))):
+        tracemalloc.start()
+        start = time.perf_counter()
+        pairs = circle_pairs(pos, radius)
+        figures[label] = (time.perf_counter() - start, tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+        seconds, peak = figures[label]
+        print(f"{label}: {len(pairs)} pairs in {seconds:.3f} s, peak {peak / 1e6:.1f} MB")
+        assert len(pairs) == 0
+    assert figures["with the large"][1] < 4 * figures["small only"][1] + 10e6
+
+
+def test_mixed_sizes_over_decades_equal_brute_force():
+    """Radii over up to nine decades and a few very large circles among many small ones (the groups of the
+    grid and the pairs between them), with zero radii, coincident centres and exact touching: the pairs equal
+    brute force."""
+    rng = np.random.default_rng(19)
+    total = 0
+    for trial in range(120):
+        n = int(rng.integers(2, 250))
+        radius = 10 ** rng.uniform(-4, 0, n) * 10 ** rng.uniform(-3, 2)
+        if trial % 3 == 0:
+            radius[rng.integers(0, n, 1 + n // 50)] *= 10 ** rng.uniform(2, 5)
+        if trial % 11 == 0:
+            radius[: n // 4] = 0.0
+        pos = rng.uniform(-1, 1, (n, 2)) * radius.max() * rng.uniform(0.5, 20)
+        if trial % 7 == 0 and n > 3:
+            pos[1] = pos[2] = pos[0]
+        if trial % 5 == 0 and n > 2:  # touching exactly (in floats)
+            pos[0], pos[1] = [0.0, 0.0], [radius[0] + radius[1], 0.0]
+        got = [tuple(p) for p in circle_pairs(pos, radius).tolist()]
+        expected = _brute(pos, radius)
+        total += len(expected)
+        assert got == expected, trial
+    print(f"120 mixed sets, {total} pairs, all equal to brute force")
 
 
 def _bodies(rng, n, width):
