@@ -25,6 +25,10 @@ from importlib.metadata import EntryPoint, entry_points
 from .errors import EdemError
 
 GROUP = "edem.engines"
+STEP_OVERHEAD = 11.0
+"""The core's fixed cost of a step, in body-steps (the budget's unit, 0.18 µs: 1e10 of them are about half an
+hour of the core's ellipses): measured 1.97–2.09 µs per step of one body at rest on a floor (``run_fast``,
+one thread, 2000 and 40000 steps), 1.84 µs for one body alone (3e6 steps)."""
 
 
 @dataclass(frozen=True)
@@ -43,21 +47,56 @@ class Engine:
     max_resolution: int | None = None
     max_reason: str = ""
     ellipse_elements: bool = False
-    """The budget counts each ellipse as ``resolution`` bodies (polygon vertices, clump spheres)."""
+    """The budget counts each ellipse as ``resolution`` bodies (polygon vertices)."""
+    elements: Callable | str | None = None
+    """``elements(shape, resolution) -> int`` (or its name, as :attr:`run`): how many elements the engine
+    steps for one body of ``shape`` (:class:`edem.shapes.Shape`), each counted by the budget as a body: a
+    YADE clump's spheres, a level set's surface nodes. None: one per body (or :attr:`ellipse_elements`)."""
+    grid_points: Callable | str | None = None
+    """``grid_points(shape, resolution) -> int`` (or its name): the points of the field the engine builds for
+    one body before it runs (a level set's grid); the budget refuses a case whose bodies' fields would hold
+    more than :data:`edem.guards.MAX_GRID_POINTS` (memory). None: the engine builds none."""
+    step_overhead: float = STEP_OVERHEAD
+    """A step's fixed cost, beyond its bodies, in body-steps (the budget's unit): what a step of one body
+    costs more than that body."""
+    pair_cost: float = 0.0
+    """Body-steps per pair of bodies per step, for an engine that tests every pair (the core's reference
+    path, whose Python loop has no neighbour search); 0 for one that finds its pairs in a grid."""
     steps: bool = True
     """False for closed forms: no time steps, so no step budget (the trajectory's size is still checked)."""
     name: str = ""
     """The entry point's name, filled in by :func:`load`."""
 
     def function(self) -> Callable:
-        if callable(self.run):
-            return self.run
-        module, _, attr = self.run.partition(":")
-        return getattr(import_module(module), attr)
+        """The run function."""
+        return _resolve(self.run)
+
+    def element_count(self) -> Callable:
+        """``count(shape, resolution)``: the elements the budget counts one body as (:attr:`elements`, else
+        ``resolution`` for an ellipse with :attr:`ellipse_elements`, else 1)."""
+        if self.elements is not None:
+            return _resolve(self.elements)
+        if self.ellipse_elements:
+            return lambda shape, resolution: resolution if shape.kind == "ellipse" else 1
+        return lambda shape, resolution: 1
+
+    def grid_count(self) -> Callable | None:
+        """:attr:`grid_points` as a function, None when the engine builds no field."""
+        return None if self.grid_points is None else _resolve(self.grid_points)
+
+
+def _resolve(what: Callable | str) -> Callable:
+    """``what``, or the function ``"module:function"`` names."""
+    if callable(what):
+        return what
+    module, _, attr = what.partition(":")
+    return getattr(import_module(module), attr)
 
 
 EDEM = Engine("edem.fast:run_fast")
-EDEM_REFERENCE = Engine("edem.simulate:run")
+EDEM_REFERENCE = Engine("edem.simulate:run", step_overhead=190.0, pair_cost=16.0)
+"""Measured (one thread): 33 µs per step of one body; 2.9–3.2 µs per pair of bodies per step (128 free
+ellipses, 23.7 ms per step; a settled bed of 300 circles, 143 ms)."""
 
 
 @functools.cache

@@ -8,22 +8,21 @@ Contact episodes are logged inside the kernels (a row per episode start or end, 
 impact recorder would take), the log drained to Python whenever it fills up, and paired into
 :class:`edem.output.Episodes` at the end (:meth:`System.episodes`).
 
-Threads: :func:`thread_count` (``EDEM_THREADS``, else every core numba may use); a system of at least
-PARALLEL_BODIES bodies then steps with :func:`edem.kernels.advance_parallel`, fewer with the one-thread
-loop (a parallel loop's start costs more than a few bodies' work). Both give the same numbers bit for bit.
+Threads: :func:`edem.threads.thread_count` (``EDEM_THREADS``, else every core, at most numba's); a system
+of at least PARALLEL_BODIES bodies then steps with :func:`edem.kernels.advance_parallel`, fewer with the
+one-thread loop (a parallel loop's start costs more than a few bodies' work). Both give the same numbers
+bit for bit.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import time
 
 import numba
 import numpy as np
 
 from . import __version__, forces, kernels
-from .errors import EdemError
 from .geometry import WALL_FEATURES
 from .guards import Watch, run_dt, run_steps
 from .neighbors import VerletLists
@@ -32,6 +31,7 @@ from .output import Episodes, RunResult, TrajectoryRecorder, final_states
 from .restitution import damping_ratio
 from .sinks import Sinks
 from .state import State
+from .threads import thread_count
 from .timestep import contact_time, stability_limit
 
 CHECK_INTERVAL = 64
@@ -41,22 +41,6 @@ PARALLEL_BODIES = 256
 LOG_ROWS = 1 << 16
 """Rows of the kernels' episode log between two drains (more when one step changes more episodes)."""
 ENERGY_COLUMNS = ("t", "kinetic", "potential", "elastic", "total")
-
-
-def thread_count(requested: int | None = None) -> int:
-    """The kernels' thread count: ``requested``, else ``EDEM_THREADS``, else every core numba may use
-    (``NUMBA_NUM_THREADS``), at most that; EdemError naming the source if it is not a positive integer."""
-    source, value = ("--threads", requested) if requested is not None else (
-        "--threads (from EDEM_THREADS)", os.environ.get("EDEM_THREADS"))
-    if value is None:
-        return numba.config.NUMBA_NUM_THREADS
-    try:
-        count = int(value)
-    except ValueError:
-        count = 0
-    if count < 1:
-        raise EdemError(f"{source}: takes a positive integer, got {value!r}")
-    return min(count, numba.config.NUMBA_NUM_THREADS)
 
 
 class System:

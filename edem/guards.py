@@ -1,12 +1,16 @@
 """What keeps a run honest: the cost budget before it starts, notes on accuracy, checks while it runs and a
 progress line.
 
-* **Budget.** Every engine's run is estimated as steps × bodies (an engine whose
-  :attr:`~edem.engines.Engine.ellipse_elements` is set counts an ellipse as its resolution: pymunk's polygon
-  vertices, YADE clumps' spheres) before it starts; above :data:`MAX_BODY_STEPS` (1e10, about
-  half an hour of the core's ellipses; ``--max-body-steps`` or ``EDEM_MAX_BODY_STEPS`` override it) the run
-  is refused (:class:`CaseError`, exit 2) with the estimate and the field most responsible, judged by how far
-  each factor of the estimate lies from an ordinary case (:data:`ORDINARY`).
+* **Budget.** Every engine's run is estimated as steps × the cost of a step before it starts: its elements
+  (a body each, or as many as :meth:`~edem.engines.Engine.element_count` makes of it: pymunk's polygon
+  vertices, a YADE clump's spheres, a level set's surface nodes), the pairs an engine without a neighbour
+  search tests, and the step's fixed cost (:attr:`~edem.engines.Engine.step_overhead`: a step of one body
+  costs the core 2 µs, eleven bodies' worth), in body-steps (:func:`step_cost`). Above
+  :data:`MAX_BODY_STEPS` (1e10, about half an hour of the core's ellipses; ``--max-body-steps`` or
+  ``EDEM_MAX_BODY_STEPS`` override it) the run is refused (:class:`CaseError`, exit 2) with the estimate and
+  the field most responsible, judged by how far each factor of the estimate lies from an ordinary case
+  (:data:`ORDINARY`); so is a case whose bodies' precomputed fields (a level set's grids) would hold more than
+  :data:`MAX_GRID_POINTS`.
 * **Notes** (a line on stderr, not a Python warning): a dt above :func:`edem.timestep.accuracy_limit` with
   the first-impact restitution the integrator will produce; an ``output_interval`` below dt (every step is
   sampled).
@@ -24,11 +28,11 @@ import math
 import os
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from .errors import CaseError, EdemError, SimulationBlowUp
-from .shapes import ELLIPSE
 from .timestep import (
     MIN_STEPS_PER_RUN,
     accuracy_limit,
@@ -45,10 +49,13 @@ MAX_BODY_STEPS = 1e10
 BUDGET_VARIABLE = "EDEM_MAX_BODY_STEPS"
 MAX_TRAJECTORY_ROWS = 1e8
 """Most trajectory rows (body samples) a run may write, in every engine."""
-ORDINARY = {"duration": 1.0, "bodies": 1e4, "stiffness": 1e6, "density": 2650.0, "size": 0.01,
-            "resolution": 64}
-"""An ordinary case (s, count, N/m, kg/m³, m, vertices): the budget's refusal names the factor farthest
-from it."""
+MAX_GRID_POINTS = 1e7
+"""Most points the fields an engine builds for the bodies before it runs may hold together (a level set's
+grids: measured about 140 bytes per point in edem's process, which computes them and writes them as JSON,
+and YADE holds them again: 1e7 points are about 1.4 GB in each)."""
+ORDINARY = {"duration": 1.0, "bodies": 1e4, "stiffness": 1e6, "density": 2650.0, "size": 0.01}
+"""An ordinary case (s, body-steps a step, N/m, kg/m³, m; k_t/k_n = 1, the engine at its default
+resolution): the budget's refusal names the factor farthest from it."""
 ENERGY_GROWTH_LIMIT = 0.05
 """A run stops when its mechanical energy exceeds the start's by this fraction of the energy scale."""
 OVERLAP_LIMIT = 0.25
@@ -89,12 +96,17 @@ def run_steps(case, dt: float) -> int:
     return max(1, math.ceil(case.duration / dt - 1e-9))
 
 
+def step_cost(engine, elements: float, bodies: int) -> float:
+    """Body-steps of one step of ``engine`` (an :class:`edem.engines.Engine`) over ``bodies`` bodies made of
+    ``elements`` elements: the elements, the pairs an engine without a neighbour search tests
+    (:attr:`~edem.engines.Engine.pair_cost`) and the step's fixed cost."""
+    return elements + engine.pair_cost * bodies * (bodies - 1) / 2 + engine.step_overhead
+
+
 def _per_step(case, engine, resolution: int | None) -> float:
-    """Body-steps per step: bodies, an ellipse counted as its polygon's vertices or its clump's spheres."""
-    if not engine.ellipse_elements:
-        return float(len(case.bodies))
-    ellipses = sum(b.shape.code == ELLIPSE for b in case.bodies)
-    return len(case.bodies) + ellipses * (resolution - 1)
+    """Body-steps of one step of ``case`` in ``engine`` at ``resolution`` (:func:`step_cost`)."""
+    count = engine.element_count()
+    return step_cost(engine, float(sum(count(b.shape, resolution) for b in case.bodies)), len(case.bodies))
 
 
 def _causes(case, dt: float, engine, resolution: int | None):
@@ -104,23 +116,31 @@ def _causes(case, dt: float, engine, resolution: int | None):
     body = case.bodies[mobile]
     size = min(body.shape.a, body.shape.b)
     dt_tc = tc / 50.0
+    law = case.contact
+    ordinary_ratio = replace(case, contact=replace(law, tangential_stiffness_ratio=1.0))
+    base = _per_step(case, engine, engine.default_resolution)
     out = [
         (math.log10(case.duration / ORDINARY["duration"]), "duration", f"duration = {case.duration:g} s"),
-        (math.log10(_per_step(case, engine, resolution) / ORDINARY["bodies"]), "bodies",
-         f"{len(case.bodies)} bodies"),
-        (0.5 * math.log10(case.contact.stiffness / ORDINARY["stiffness"]), "contact.stiffness",
-         f"contact.stiffness = {case.contact.stiffness:g} N/m (T_c = {tc:.3g} s)"),
+        (math.log10(base / ORDINARY["bodies"]), "bodies",
+         f"{len(case.bodies)} bodies ({base:.3g} body-steps a step in {engine.name or 'this engine'})"),
+        (0.5 * math.log10(law.stiffness / ORDINARY["stiffness"]), "contact.stiffness",
+         f"contact.stiffness = {law.stiffness:g} N/m (T_c = {tc:.3g} s)"),
+        (math.log10(omega_max(case) / omega_max(ordinary_ratio)), "contact.tangential_stiffness_ratio",
+         f"contact.tangential_stiffness_ratio = {law.tangential_stiffness_ratio:g} (the tangential stiffness "
+         f"{law.tangential_stiffness:g} N/m sets T_c = {tc:.3g} s)"),
         (0.5 * math.log10(ORDINARY["density"] / body.density), f"bodies[{mobile}].density",
          f"bodies[{mobile}].density = {body.density:g} kg/m³, the lightest body's (T_c = {tc:.3g} s)"),
         (math.log10(ORDINARY["size"] / size), f"bodies[{mobile}].a",
          f"bodies[{mobile}] half-size {size:g} m, the lightest body's (T_c = {tc:.3g} s)"),
         (math.log10(damping_factor(case)), "contact.restitution",
-         f"contact.restitution = {case.contact.restitution:g} (damping ratio "
+         f"contact.restitution = {law.restitution:g} (damping ratio "
          f"{worst_damping_ratio(case):.3g}: dt = T_c/(50·2ζ))"),
     ]
-    if _per_step(case, engine, resolution) > len(case.bodies):
-        out.append((math.log10(resolution / ORDINARY["resolution"]), "--engine",
-                    f"{engine.name}:{resolution}, each ellipse counted {resolution} times"))
+    if resolution != engine.default_resolution:
+        per_step = _per_step(case, engine, resolution)
+        out.append((math.log10(per_step / base), "--engine",
+                    f"{engine.name}:{resolution}, a step {per_step / base:.3g} times the cost of "
+                    f"{engine.name}:{engine.default_resolution}'s"))
     if case.dt is not None:
         out.append((math.log10(dt_tc / case.dt), "dt", f"dt = {case.dt:g} s (T_c/50 = {dt_tc:.3g} s)"))
     elif dt < dt_tc / damping_factor(case):
@@ -136,19 +156,38 @@ def preflight(case, engine, resolution: int | None, limit: float | None = None) 
     stepping = engine.steps
     dt = run_dt(case) if stepping else 0.0
     _check_trajectory(case, max(case.sample_interval, dt))  # a stepping engine samples at most every step
+    _check_grids(case, engine, resolution)
     if not stepping:
         return
     limit = budget(limit)
     steps = case.duration / dt
-    estimate = steps * _per_step(case, engine, resolution)
+    per_step = _per_step(case, engine, resolution)
+    estimate = steps * per_step
     if estimate > limit:
         _, field, what = max(_causes(case, dt, engine, resolution))
         raise CaseError(
             case.path, field,
-            f"the run would take {estimate:.3g} body-steps ({_per_step(case, engine, resolution):g} per step "
-            f"× {steps:.3g} steps of dt = {dt:.3g} s over {case.duration:g} s), above the budget {limit:.3g} "
+            f"the run would take {estimate:.3g} body-steps ({per_step:g} per step × {steps:.3g} steps of "
+            f"dt = {dt:.3g} s over {case.duration:g} s), above the budget {limit:.3g} "
             f"(--max-body-steps or {BUDGET_VARIABLE} to raise it); the main cause: {what}")
     accuracy_notes(case, dt)
+
+
+def _check_grids(case, engine, resolution: int | None) -> None:
+    """Refuse a case whose bodies' fields (:attr:`~edem.engines.Engine.grid_points`) would hold more than
+    :data:`MAX_GRID_POINTS` together, before any is built."""
+    count = engine.grid_count()
+    if count is None:
+        return
+    points = [count(b.shape, resolution) for b in case.bodies]
+    total = float(sum(points))
+    if total > MAX_GRID_POINTS:
+        k = max(range(len(points)), key=points.__getitem__)
+        raise CaseError(case.path, "--engine",
+                        f"{engine.name}:{resolution} would build fields of {total:.3g} points for the "
+                        f"{len(points)} bodies (bodies[{k}]: {points[k]:.3g}), above {MAX_GRID_POINTS:.0e} "
+                        f"(about {MAX_GRID_POINTS * 140 / 1e9:.1f} GB in edem and as much in the engine): "
+                        "lower the resolution")
 
 
 def _check_trajectory(case, interval: float) -> None:

@@ -18,11 +18,12 @@ hardly touch: before the warm-up they re-settle (from rest) for ``scene["resettl
 pour, which starts on a loose lattice) with YADE's numerical damping RESETTLE_DAMPING (≈ 0.06 s brings them
 from 0.3 to 3.6 contacts per body), which is switched off again for the timing. The re-settled state (every
 body's and clump member's position, orientation, velocity and spin) is written to
-``scene["resettle_cache"]``, and a later run with the same cache file (the other thread counts) starts from
-it; ``resettle_s`` is the time the re-settling took, outside ``setup_s``. Then, if the scene's bodies move
-(the flow), every body gets the scene's velocity and spin (:func:`set_motion`; for clumps after their
-re-settling, on its positions), and ``moving_*``, ``mean_speed_*``, ``kinetic_j_*`` (:func:`motion`)
-report how much the bodies move at the first and the last timed step.
+``scene["resettle_cache"]`` (None: no cache) whole or not at all, and a later run with the same cache file
+(the other thread counts, another bench) starts from it, unless it is not whole; ``resettle_s`` is the time
+the re-settling took, outside ``setup_s``. Then, if the scene's bodies move (the flow), every body gets the
+scene's velocity and spin (:func:`set_motion`; for clumps after their re-settling, on its positions), and
+``moving_*``, ``mean_speed_*``, ``kinetic_j_*`` (:func:`motion`) report how much the bodies move at the
+first and the last timed step.
 
 The timed steps are measured in process CPU time (the machine may be shared) and in wall time, the end
 polled every POLL s (``O.run(n, True)`` waits in steps of 40 ms, too coarse for a short run's wall time).
@@ -142,9 +143,8 @@ def resettle(sim, steps, cache, Vector3, Quaternion):
     (seconds the re-settling took, whether it came from the cache)."""
     if not steps:
         return 0.0, False
-    if cache and os.path.isfile(cache):
-        with open(cache) as fh:
-            saved = json.load(fh)
+    saved = _cached(cache, len(sim.bodies))
+    if saved is not None:
         for body, (pos, axis, angle, vel, spin) in zip(sim.bodies, saved["states"], strict=True):
             body.state.pos, body.state.vel, body.state.angVel = Vector3(*pos), Vector3(*vel), Vector3(*spin)
             body.state.ori = Quaternion(Vector3(*axis), angle)
@@ -160,10 +160,38 @@ def resettle(sim, steps, cache, Vector3, Quaternion):
             axis, angle = body.state.ori.toAxisAngle()
             states.append([list(body.state.pos), list(axis), float(angle), list(body.state.vel),
                            list(body.state.angVel)])
-        with open(cache + ".tmp", "w") as fh:
-            json.dump({"seconds": seconds, "steps": steps, "states": states}, fh)
-        os.replace(cache + ".tmp", cache)
+        _store(cache, {"seconds": seconds, "steps": steps, "states": states})
     return seconds, False
+
+
+def _cached(cache, bodies):
+    """The re-settled state in ``cache`` if it is whole (a state for each of the ``bodies``), else None (no
+    cache, none yet, or a truncated or unreadable file: it is computed again)."""
+    if not cache:
+        return None
+    try:
+        with open(cache) as fh:
+            saved = json.load(fh)
+        whole = len(saved["states"]) == bodies and all(len(state) == 5 for state in saved["states"])
+        return saved if whole and isinstance(saved["seconds"], (int, float)) else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _store(cache, saved):
+    """Write ``saved`` to ``cache`` whole or not at all: to a temporary name of this process in the same
+    folder, renamed into place (concurrent benches share the folder); one that cannot be written is left
+    out, with a line on stderr."""
+    temporary = f"{cache}.tmp-{os.getpid()}"
+    try:
+        with open(temporary, "w") as fh:
+            json.dump(saved, fh)
+        os.replace(temporary, cache)
+    except OSError as exc:
+        print(f"re-settled state not cached in {cache}: {exc}", file=sys.stderr)
+    finally:
+        if os.path.exists(temporary):
+            os.remove(temporary)
 
 
 def contacts_per_body(sim, owner, walls, n):

@@ -100,17 +100,34 @@ def perimeter(code: int, a: float, b: float) -> float:
     return 2.0 * math.pi * a if code == CIRCLE else 4.0 * (a + b)
 
 
+def surface_nodes(shape, n: int) -> int:
+    """A body's surface nodes at n grid steps per semi-minor axis: about one per grid step of perimeter
+    (what YADE's contact loop runs over, the run budget's count of the body)."""
+    return math.ceil(perimeter(shape.code, shape.a, shape.b) / (min(shape.a, shape.b) / n))
+
+
+def grid_points(shape, n: int) -> int:
+    """The points of a body's grid at n grid steps per semi-minor axis (:func:`grid_field`), without building
+    it: what the run budget bounds (each is a float in numpy, in the JSON and in YADE)."""
+    nx, ny = _half_steps(shape.a, shape.b, min(shape.a, shape.b) / n)
+    return (2 * nx + 1) * (2 * ny + 1) * 2
+
+
 def level_set(body, n: int) -> dict:
     """The body's grid (two z layers one step apart), its signed-distance field and its surface-node count."""
     s = body.shape
-    h = min(s.a, s.b) / n
-    return grid_field(s.code, s.a, s.b, h, math.ceil(perimeter(s.code, s.a, s.b) / h))
+    return grid_field(s.code, s.a, s.b, min(s.a, s.b) / n, surface_nodes(s, n))
+
+
+def _half_steps(a: float, b: float, h: float) -> list[int]:
+    """Grid steps from the centre to the grid's edge along x and y: the half-size plus MARGIN."""
+    return [math.ceil(extent / h - 1e-9) + MARGIN for extent in (a, b)]
 
 
 def grid_field(code: int, a: float, b: float, h: float, nodes: int) -> dict:
     """A grid of step h with the shape's centre at a grid point, covering it plus MARGIN steps on every side,
     two z layers one step apart (the field repeated), the shape's signed distance at every grid point."""
-    half = [math.ceil(extent / h - 1e-9) + MARGIN for extent in (a, b)]
+    half = _half_steps(a, b, h)
     x = h * np.arange(-half[0], half[0] + 1)
     y = h * np.arange(-half[1], half[1] + 1)
     field = signed_distance(code, a, b, x[:, None], y[None, :])

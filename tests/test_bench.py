@@ -67,7 +67,7 @@ def test_flow_has_no_right_wall_and_flows(tmp_path):
     """The flow's scene files have the floor and the left wall only and bodies that move (the core's
     pre-flowed state, velocities and spins); every engine ran with two walls and started moving, the core
     with far more kinetic energy than in the bed."""
-    cache = bench.ROOT / "out" / "bench_states"
+    cache = bench.Cache.open()
     for shape in ("circle", "ellipse"):
         specs = {}
         for name in ("flow", "bed"):

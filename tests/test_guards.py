@@ -174,7 +174,7 @@ def test_overflowing_energy_stops_the_run():
         (("density = 2650.0", "density = 1.0e-30"), "bodies[0].density"),
         (("a = 0.01\n", "a = 1.0e-12\n"), "bodies[0].a"),
         (("duration = 0.001", "duration = 1.0e9"), "duration"),
-        (("dt = 1.0e-6", "dt = 1.0e-300"), "dt"),
+        (("dt = 1.0e-6", "dt = 1.0e-30"), "dt"),
     ],
 )
 def test_budget_refuses_with_the_cause(edit, field, tmp_path, capsys):
@@ -195,12 +195,12 @@ def test_budget_refuses_with_the_cause(edit, field, tmp_path, capsys):
 
 def test_budget_option_and_variable(tmp_path, capsys, monkeypatch):
     path = tmp_path / "case.toml"
-    path.write_text(GOOD)  # 1000 steps of one body
-    assert main(["run", str(path), "--out", str(tmp_path / "a"), "--max-body-steps", "999"]) == 2
+    path.write_text(GOOD)  # 1000 steps of one body, each step 1 + 11 (the core's fixed cost) body-steps
+    assert main(["run", str(path), "--out", str(tmp_path / "a"), "--max-body-steps", "11999"]) == 2
     print(capsys.readouterr().err)
-    monkeypatch.setenv("EDEM_MAX_BODY_STEPS", "999")
+    monkeypatch.setenv("EDEM_MAX_BODY_STEPS", "11999")
     assert main(["run", str(path), "--out", str(tmp_path / "b")]) == 2
-    assert main(["run", str(path), "--out", str(tmp_path / "c"), "--max-body-steps", "1001"]) == 0
+    assert main(["run", str(path), "--out", str(tmp_path / "c"), "--max-body-steps", "12001"]) == 0
     monkeypatch.setenv("EDEM_MAX_BODY_STEPS", "lots")
     assert main(["run", str(path), "--out", str(tmp_path / "d")]) == 2
     assert "EDEM_MAX_BODY_STEPS must be a positive number" in capsys.readouterr().err
@@ -211,7 +211,7 @@ def test_budget_counts_polygon_vertices():
     from tests.conftest import one_body_case
 
     ellipse = one_body_case(duration=0.12)
-    with pytest.raises(CaseError, match="1000 per step") as exc:
+    with pytest.raises(CaseError, match="1060 per step") as exc:  # 1000 vertices, 60 for the step itself
         guards.preflight(ellipse, load("pymunk"), 1000, limit=1e6)
     print(exc.value)
     assert "--engine: the run would take" in str(exc.value)

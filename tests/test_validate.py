@@ -116,11 +116,13 @@ def test_tolerance_scale_tightens_to_failure(tmp_path, capsys):
     (["--engines", "analytic:3"], "--engines: analytic takes no resolution"),
     (["--engines", ","], "--engines: no engine given"),
     (["--workers", "0"], "--workers: must be at least 1, got 0"),
-    (["--tolerance-scale", "0"], "--tolerance-scale: must be a positive number, got 0.0"),
-    (["--tolerance-scale", "-1"], "--tolerance-scale: must be a positive number"),
-    (["--tolerance-scale", "nan"], "--tolerance-scale: must be a positive number, got nan"),
+    (["--tolerance-scale", "0"], "--tolerance-scale: must be a number from 1e-06 to 1000, got 0.0"),
+    (["--tolerance-scale", "-1"], "--tolerance-scale: must be a number from 1e-06 to 1000"),
+    (["--tolerance-scale", "nan"], "--tolerance-scale: must be a number from 1e-06 to 1000, got nan"),
+    (["--tolerance-scale", "1e-300"], "--tolerance-scale: must be a number from 1e-06 to 1000, got 1e-300"),
+    (["--tolerance-scale", "1e4"], "--tolerance-scale: must be a number from 1e-06 to 1000, got 10000.0"),
     (["--update-gold", "--quick"], "--update-gold: needs a full run of the core"),
-    (["--tolerances", "/nonexistent/t.toml"], "/nonexistent/t.toml: file: not found"),
+    (["--tolerances", "/nonexistent/t.toml"], "--tolerances: /nonexistent/t.toml: No such file or directory"),
 ])
 def test_bad_input_exits_2(tmp_path, capsys, argv, message):
     assert validate(tmp_path, *argv) == 2
@@ -204,8 +206,10 @@ def test_interrupted_report_leaves_the_previous_one(tmp_path, capsys, monkeypatc
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(report, "_write_csvs", crash)   # after the plots and index files are written
-    with pytest.raises(RuntimeError, match="disk full"):
-        validate(tmp_path, *SMALL)
+    assert validate(tmp_path, *SMALL) == 1
+    err = capsys.readouterr().err
+    print(err)
+    assert "unexpected RuntimeError while running edem validate at test_validate.py:" in err
     after = {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
     assert after == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]   # no temporary folder left

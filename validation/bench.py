@@ -3,9 +3,9 @@
 The grains: N polydisperse bodies (the mass-model cases' grains, :mod:`edem_validation.make_mass_cases`:
 √(ab) 4–6 mm, quartz, ellipses a/b 1.2–2.5, circles of the same areas) in a box 0.5 m wide per 1000 bodies
 under gravity. The core pours a tile of TILE bodies from a loose lattice (rows with 0.2 mm gaps, at rest)
-and lets it settle once (SETTLE s, cached in out/bench_states/); N bodies are N/TILE copies of the tile side
-by side (plus a smaller tile for the rest; in the flow with gaps), so every N has nearly the same contacts
-per body. The scenes
+and lets it settle once (SETTLE s, cached in the user's cache folder, :class:`Cache`); N bodies are N/TILE
+copies of the tile side by side (plus a smaller tile for the rest, a rest below MIN_SIZE joining the last
+tile; in the flow with gaps), so every N has nearly the same contacts per body. The scenes
 (:data:`SCENES`, ``--scenes``):
 
 - ``bed``: the settled bed (about 20 grains deep) at rest in the box (floor and two side walls).
@@ -15,8 +15,8 @@ per body. The scenes
   TILE), the upper rows still falling (the circles' pour is nearly at rest after ≈ 0.11 s, the ellipses'
   later: far beyond a bench's budget).
 - ``flow``: the collapse (a dam break) under way. Each tile of the settled bed, its right wall removed (the
-  floor and the left wall kept), collapses in the core for FLOW_LEAD = 0.15 s (``System.advance``, cached in
-  out/bench_states/ like the tiles, with the velocities and spins), and every engine starts from that state,
+  floor and the left wall kept), collapses in the core for FLOW_LEAD = 0.15 s (``System.advance``, cached
+  like the tiles, with the velocities and spins), and every engine starts from that state,
   velocities and spins included, on the same floor (an infinite line in the core and YADE, a box 1000 × the
   scene's extent long in pymunk, so no grain leaves it) and the left wall. At N = 1000 the timed steps start
   (after the warm-up) with 21 % of the ellipses (30 % of the circles) faster than 5 cm/s and 33 % (52 %)
@@ -60,8 +60,8 @@ every contact episode recorded and the energy checks every 64 steps. The same st
 run_fast's (the figure compared with the other engines), ``advance_body_steps_per_s`` the kernels',
 ``run_over_advance`` the ratio of their times. YADE and pymunk: their own loop over the timed steps.
 YADE's clumps lie inside the ellipses they stand for: in the bed and the flow they first re-settle, at rest,
-for RESETTLE s with YADE's numerical damping, once per N and scene (the re-settled state is cached in
-out/bench_states/ for the other thread counts; its time is ``resettle_s``, not in the set-up); in the pour
+for RESETTLE s with YADE's numerical damping, once per N and scene (the re-settled state is cached with
+the tiles for the other thread counts; its time is ``resettle_s``, not in the set-up); in the pour
 they start on the lattice like every engine. The flow's clumps re-settle from the pre-flowed positions on
 the floor and the left wall and then get the core's velocities and spins: they end up a few mm from the
 core's grains (N = 500: median 3 mm, a tenth of the moving ones more than 9 mm: the wedge slumps on under the
@@ -86,7 +86,12 @@ YADE clumps and ≥ 15 × pymunk 32-gons at N = 1000–16000, ≥ 1/4 × core ci
 thread); at 2 threads ≥ 1.7 × 1 thread at N = 16000; α ≤ 1.05; peak memory < 500 MB at N = 64000 (the most
 of its thread counts); and in the pour run_fast ≤ 1.25 × System.advance at every N and thread count. With
 ``--sizes`` each is judged at every N run; one whose size or thread count was not run is left out. Written
-to ``OUT/bench.json``, ``bench.md`` and ``bench.png``.
+to ``OUT/bench.json``, ``bench.md`` and ``bench.png``, and nothing else outside the cache and a temporary
+folder.
+
+Before anything runs, ``--sizes`` is held to MIN_SIZE and to this machine's memory (MEMORY_PER_BODY),
+``--threads`` to the cores, and every run to the run budget of ``edem run`` (:func:`check_budget`); each
+refusal names its option (exit status 2). While it runs, a progress line (:class:`Progress`).
 """
 
 from __future__ import annotations
@@ -100,6 +105,7 @@ import resource
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import replace
 from glob import glob
@@ -109,8 +115,14 @@ from typing import NamedTuple
 import numpy as np
 
 import edem_reference
+from edem import guards
+from edem.case import CSV_COLUMNS, Body, Case, ContactLaw, Wall, case_from_dict
+from edem.engines import load, parse_engine
 from edem.errors import EdemError
-from edem.safety import check_out, owned_prefix, run_child, staged
+from edem.guards import note
+from edem.safety import check_out, run_child, staged, temporary
+from edem.shapes import Shape
+from edem.threads import cores
 
 ROOT = Path(__file__).resolve().parents[1]
 YADE_WORKER = Path(edem_reference.__file__).with_name("yade_bench_worker.py")
@@ -125,6 +137,14 @@ ENGINES = {  # name: (scene shape, worker)
 }
 SINGLE_THREADED = ("pymunk",)
 """Workers that run at 1 thread only."""
+MIN_SIZE = 38
+"""Fewest bodies of a scene (``--sizes``): a tile of fewer has a box narrower than its widest grain, which
+then starts inside a side wall (the lattice of every N from 2 to TILE tried: ellipses fail up to N = 37,
+circles up to 24)."""
+MEMORY_PER_BODY = 10e3
+"""Bytes per body the largest of a bench's processes needs, about: the core's worker 562–598 MB at N = 64000
+(9 kB per body: run_fast's trajectory and contact episodes), the scene's rows here 1.3 kB per body (492 MB
+at N = 256000, measured)."""
 SIZES = (1000, 4000, 16000)
 CORE_SIZES = SIZES + (64000,)
 QUICK_SIZES = (1000, 4000)
@@ -183,13 +203,15 @@ SETTLE = 0.6
 CONTACT = {"stiffness": 1e6, "restitution": 0.5, "friction": 0.5, "tangential_stiffness_ratio": 1.0}
 """The contact law of the mass-model cases."""
 POLYGON = 32
+BUDGET_SPECS = {"edem-ellipse": "edem", "edem-circle": "edem", "yade-circle": "yade-circle",
+                "yade-clump": "yade-clump:5", "pymunk-circle": "pymunk", "pymunk-32gon": f"pymunk:{POLYGON}"}
+"""The registered engine each bench engine is counted as by the run budget (the bench's YADE clumps have 5
+spheres: CLUMP_SPHERES of reference/yade_bench_worker.py)."""
 PYMUNK_ITERATIONS = 10
 """pymunk's own default number of solver iterations (the reference adapter raises it for accuracy)."""
 TIMEOUT = 3600
 SETTLE_CHUNK = 1000
 """Steps of the tile's settling per call of the kernels."""
-KNOWN = ("bench.json", "bench.md", "bench.png")
-"""What ``edem bench`` writes into its output folder (besides the manifest)."""
 EXIT_MISSING = 3
 TARGETS = (  # (description, engine the core's ellipses are compared with, scenes, sizes, least ratio)
     ("core ellipses ≥ 2 × YADE circles", "yade-circle", ("pour", "flow"), (4000, 16000), 2.0),
@@ -219,8 +241,6 @@ def _walls(width: float) -> list[dict]:
 def _case(shape_rows: list[dict], walls: list[dict], duration: float = SETTLE, check: bool = True):
     """A case of the rows (velocities and spins too, if they have them): through the loader (``check``) or
     built directly (a composed bed's tiles touch)."""
-    from edem.case import Body, Case, ContactLaw, Wall, case_from_dict
-    from edem.shapes import Shape
     from edem_validation.make_mass_cases import body_dicts
 
     if check:
@@ -235,7 +255,88 @@ def _case(shape_rows: list[dict], walls: list[dict], duration: float = SETTLE, c
                 walls=tuple(Wall(tuple(w["point"]), tuple(w["normal"])) for w in walls))
 
 
-def _tile(n: int, shape: str, cache: Path, settled: bool = True) -> list[dict]:
+class Cache:
+    """The scenes' cache (settled tiles, pre-flowed tiles, YADE's re-settled clumps), kept between benches in
+    the user's cache folder (:func:`cache_folder`), never in the project's.
+
+    Concurrent benches share it: an entry is written to a temporary name in the same folder and renamed into
+    place (``os.replace``, atomic), so a reader finds a whole entry or none; one that does not parse or does
+    not hold what it should (a truncated or foreign file) is computed again and replaced. Without a folder
+    (it could not be created) every scene is computed, and an entry that cannot be written is left out, each
+    with a note on stderr."""
+
+    def __init__(self, folder: Path | None):
+        self.folder = folder
+
+    @classmethod
+    def open(cls) -> Cache:
+        """The cache in :func:`cache_folder`, created if need be; without a folder (a note) if it cannot
+        be."""
+        try:
+            folder = cache_folder()
+            folder.mkdir(parents=True, exist_ok=True)
+        except (OSError, RuntimeError) as exc:  # RuntimeError: no home folder to put ~/.cache in
+            note(f"bench: no scene cache ({getattr(exc, 'strerror', None) or exc}): every scene is computed")
+            return cls(None)
+        return cls(folder)
+
+    def path(self, name: str) -> str | None:
+        """Where the entry ``name`` is (for a worker that reads and writes it itself); None without a
+        cache."""
+        return None if self.folder is None else str(self.folder / name)
+
+    def load(self, name: str, valid):
+        """The entry ``name``, or None when there is none or it is not whole (``valid(data)`` false)."""
+        if self.folder is None:
+            return None
+        try:
+            data = json.loads((self.folder / name).read_text())
+        except (OSError, ValueError):  # none yet, unreadable, truncated, not JSON, not UTF-8
+            return None
+        return data if valid(data) else None
+
+    def save(self, name: str, data) -> None:
+        """Write the entry ``name`` whole or not at all."""
+        if self.folder is None:
+            return
+        temporary_name = None
+        try:
+            fd, temporary_name = tempfile.mkstemp(dir=self.folder, prefix=f".{name}.tmp-")
+            with open(fd, "w") as fh:
+                json.dump(data, fh)
+            os.replace(temporary_name, self.folder / name)
+            temporary_name = None
+        except OSError as exc:
+            note(f"bench: the scene cache entry {self.folder / name} is not written "
+                 f"({exc.strerror or exc}): it is computed again next time")
+        finally:
+            if temporary_name is not None:  # not renamed: a failed or interrupted write
+                Path(temporary_name).unlink(missing_ok=True)
+
+
+def cache_folder() -> Path:
+    """The scenes' cache folder: ``$XDG_CACHE_HOME/edem/bench_states`` (an absolute XDG_CACHE_HOME, as the XDG
+    base directory specification has it), else ``~/.cache/edem/bench_states``."""
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    return (Path(base) if os.path.isabs(base) else Path.home() / ".cache") / "edem" / "bench_states"
+
+
+def _rows_of(data, n: int) -> bool:
+    """Whether ``data`` is ``n`` rows of a bodies CSV, each with every column: a whole cache entry."""
+    return isinstance(data, list) and len(data) == n and all(
+        isinstance(row, dict) and set(CSV_COLUMNS) <= row.keys() for row in data)
+
+
+def tiles(n: int) -> list[int]:
+    """The tiles of an N-body scene: N // TILE of TILE bodies and one of the rest; a rest below MIN_SIZE
+    joins the last tile (alone, its box would be narrower than a grain)."""
+    sizes = [TILE] * (n // TILE) + ([n % TILE] if n % TILE else [])
+    if len(sizes) > 1 and sizes[-1] < MIN_SIZE:
+        sizes[-2:] = [sizes[-2] + sizes[-1]]
+    return sizes
+
+
+def _tile(n: int, shape: str, cache: Cache, settled: bool = True) -> list[dict]:
     """``n`` bodies on a lattice in a box TILE_WIDTH·n/TILE wide, poured in and settled for SETTLE s with
     the core (else as on the lattice)."""
     from edem_validation.make_mass_cases import lattice
@@ -245,9 +346,10 @@ def _tile(n: int, shape: str, cache: Path, settled: bool = True) -> list[dict]:
     if not settled:
         return rows
     key = hashlib.sha256(json.dumps([rows, CONTACT, SETTLE, width]).encode()).hexdigest()[:16]
-    path = cache / f"tile_{shape}_{n}_{key}.json"
-    if path.is_file():
-        return json.loads(path.read_text())
+    name = f"tile_{shape}_{n}_{key}.json"
+    cached = cache.load(name, lambda data: _rows_of(data, n))
+    if cached is not None:
+        return cached
     from edem.fast import System, thread_count
     from edem.state import State
     from edem.timestep import default_dt
@@ -262,21 +364,21 @@ def _tile(n: int, shape: str, cache: Path, settled: bool = True) -> list[dict]:
         system.advance(min(SETTLE_CHUNK, total - done))
     for row, (x, y), angle in zip(rows, state.pos, state.angle, strict=True):
         row.update(x=float(x), y=float(y), angle=math.degrees(float(angle)))
-    cache.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(rows))
+    cache.save(name, rows)
     return rows
 
 
-def _flowing_tile(n: int, shape: str, cache: Path, lead: float = FLOW_LEAD) -> list[dict]:
+def _flowing_tile(n: int, shape: str, cache: Cache, lead: float = FLOW_LEAD) -> list[dict]:
     """The settled tile of ``n`` bodies after ``lead`` s of collapse in the core without its right wall (the
     floor and the left wall kept), with the velocities and spins: cached in ``cache`` like the tiles."""
     rows = _tile(n, shape, cache)
     width = TILE_WIDTH * n / TILE
     walls = _walls(width)[:2]
     key = hashlib.sha256(json.dumps([rows, CONTACT, walls, lead]).encode()).hexdigest()[:16]
-    path = cache / f"flow_{shape}_{n}_{key}.json"
-    if path.is_file():
-        return json.loads(path.read_text())["rows"]
+    name = f"flow_{shape}_{n}_{key}.json"
+    cached = cache.load(name, lambda data: isinstance(data, dict) and _rows_of(data.get("rows"), n))
+    if cached is not None:
+        return cached["rows"]
     from edem.fast import System, thread_count
     from edem.state import State
     from edem.timestep import default_dt
@@ -296,9 +398,8 @@ def _flowing_tile(n: int, shape: str, cache: Path, lead: float = FLOW_LEAD) -> l
             in zip(rows, state.pos, state.angle, state.vel, state.omega, strict=True)]
     print(f"pre-flowed a tile of {n} {shape}s for {lead} s ({total} steps) in {seconds:.1f} s, "
           f"{_thread_text(threads)}: {motion(state.vel, state.omega, state.mass, state.inertia)}", flush=True)
-    cache.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"lead": lead, "steps": total, "dt": dt, "seconds": seconds,
-                                "threads": threads, "rows": rows}))
+    cache.save(name, {"lead": lead, "steps": total, "dt": dt, "seconds": seconds, "threads": threads,
+                      "rows": rows})
     return rows
 
 
@@ -311,14 +412,13 @@ def motion(vel, omega, mass, inertia) -> dict:
             "kinetic_j": float(0.5 * np.sum(mass * speed**2 + inertia * omega**2))}
 
 
-def scene(n: int, shape: str, cache: Path, settled: bool = True,
+def scene(n: int, shape: str, cache: Cache, settled: bool = True,
           lead: float = 0.0) -> tuple[list[dict], float]:
     """The ``n`` bodies (rows as in a bodies CSV) of the settled bed (else of its lattice; with ``lead``, of
     its tiles that long into their collapse, FLOW_GAP apart), and the box's width (with ``lead``, the
     rightmost grain's edge)."""
-    sizes = [TILE] * (n // TILE) + ([n % TILE] if n % TILE else [])
     rows, x0, right = [], 0.0, 0.0
-    for size in sizes:
+    for size in tiles(n):
         tile = _flowing_tile(size, shape, cache, lead) if lead else _tile(size, shape, cache, settled)
         for row in tile:
             rows.append(dict(row, x=row["x"] + x0))
@@ -330,7 +430,7 @@ def scene(n: int, shape: str, cache: Path, settled: bool = True,
     return rows, right if lead else x0
 
 
-def write_scene(path: Path, name: str, n: int, shape: str, dt: float, steps: int, cache: Path) -> None:
+def write_scene(path: Path, name: str, n: int, shape: str, dt: float, steps: int, cache: Cache) -> None:
     """The file every worker reads: bodies with their true 2D masses and their velocities and spins (nonzero
     in the flow only), the walls of scene ``name``, the file of YADE's clumps' re-settled state (in
     ``cache``, named by all that decides it, the bodies' state included), contact law, dt, FAST."""
@@ -353,7 +453,7 @@ def write_scene(path: Path, name: str, n: int, shape: str, dt: float, steps: int
     gravity, resettle = [0.0, -9.81], spec.resettle
     key = hashlib.sha256(json.dumps([bodies, box, contact, gravity, dt, resettle]).encode()
                          + YADE_WORKER.read_bytes()).hexdigest()[:16]
-    resettled = str(cache / f"resettled_{shape}_{n}_{key}.json") if resettle else None
+    resettled = cache.path(f"resettled_{shape}_{n}_{key}.json") if resettle else None
     path.write_text(json.dumps({"scene": name, "n": n, "width": width, "bodies": bodies, "walls": walls,
                                 "contact": contact, "gravity": gravity,
                                 "dt": dt, "steps": steps, "warmup": WARMUP, "resettle": resettle,
@@ -534,13 +634,13 @@ def measure(result: dict, n: int, threads: int) -> None:
 # ----------------------------------------------------------------------------------------------------------
 # The command
 
-def _integers(option: str, text: str, least: int) -> list[int]:
+def _integers(option: str, text: str, least: int, why: str = "") -> list[int]:
     try:
         values = sorted({int(s) for s in text.split(",") if s.strip()})
     except ValueError:
         values = []
     if not values or min(values) < least:
-        raise EdemError(f"--{option}: takes comma-separated integers >= {least}, got {text!r}")
+        raise EdemError(f"--{option}: takes comma-separated integers >= {least}{why}, got {text!r}")
     return values
 
 
@@ -550,18 +650,115 @@ def _names(option: str, text: str | None, known) -> list[str]:
     names = [e.strip() for e in text.split(",") if e.strip()]
     unknown = [e for e in names if e not in known]
     if unknown or not names:
-        raise EdemError(f"--{option}: unknown {option} {unknown} (known: {', '.join(known)})")
+        what = f"unknown {option} {unknown}" if unknown else f"no {option} given"
+        raise EdemError(f"--{option}: {what} (known: {', '.join(known)})")
     return list(dict.fromkeys(names))
 
 
 def _sizes(args) -> list[int]:
-    if args.sizes:
-        return _integers("sizes", args.sizes, 2)
-    return list(QUICK_SIZES if args.quick else CORE_SIZES)
+    """``--sizes`` (at least MIN_SIZE, and as many bodies as this machine's memory holds), else the default
+    sizes."""
+    if not args.sizes:
+        return list(QUICK_SIZES if args.quick else CORE_SIZES)
+    sizes = _integers("sizes", args.sizes, MIN_SIZE, " (fewer make a box narrower than a grain)")
+    memory = _memory()
+    if sizes[-1] * MEMORY_PER_BODY > memory:
+        raise EdemError(f"--sizes: N = {sizes[-1]} needs about {sizes[-1] * MEMORY_PER_BODY / 1e9:.3g} "
+                        f"GB ({MEMORY_PER_BODY / 1e3:.0f} kB per body), more than the {memory / 1e9:.3g} GB "
+                        "this process may use")
+    return sizes
+
+
+def _memory() -> float:
+    """Bytes this process may use: the machine's memory, or less under an address-space or data limit."""
+    total = float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    for limit in (resource.RLIMIT_AS, resource.RLIMIT_DATA):
+        soft = resource.getrlimit(limit)[0]
+        if soft != resource.RLIM_INFINITY:
+            total = min(total, float(soft))
+    return total
 
 
 def _threads(args) -> list[int]:
-    return _integers("threads", args.threads, 1) if args.threads else sorted({1, os.cpu_count() or 1})
+    """``--threads`` (default: 1 and every core), each at most the cores (a note says so): more threads
+    than cores wait for each other, and that is not what the bench measures."""
+    most = cores()
+    if not args.threads:
+        return sorted({1, most})
+    counts = _integers("threads", args.threads, 1)
+    if counts[-1] > most:
+        note(f"--threads {counts[-1]} capped at {most}, the cores this process may run on")
+    return sorted({min(count, most) for count in counts})
+
+
+def job_steps(scene: dict, engine: str, dt: float) -> int:
+    """Steps the worker of ``engine`` takes in ``scene``: the warm-up and the timed steps (twice for the core:
+    run_fast, then System.advance), after YADE's clumps' re-settling."""
+    shape, kind = ENGINES[engine]
+    steps = WARMUP + scene["steps"] * (2 if kind == "edem" else 1)
+    return steps + (round(scene["resettle"] / dt) if (kind, shape) == ("yade", "ellipse") else 0)
+
+
+def job_cost(engine: str, n: int) -> float:
+    """Body-steps of one step of ``engine`` on ``n`` bodies, as the run budget counts them
+    (:func:`edem.guards.step_cost`, the engine of :data:`BUDGET_SPECS`)."""
+    name, resolution = parse_engine(BUDGET_SPECS[engine])
+    counted = load(name)
+    grain = Shape("ellipse", 2.0, 1.0) if ENGINES[engine][0] == "ellipse" else Shape("circle", 1.0, 1.0)
+    return guards.step_cost(counted, n * counted.element_count()(grain, resolution), n)
+
+
+def check_budget(jobs: list[tuple], scenes: dict, dt: float) -> None:
+    """Refuse, before anything runs, a bench whose costliest run (scene, N, threads, engine) is estimated
+    above the run budget (:func:`edem.guards.budget`: EDEM_MAX_BODY_STEPS, else 1e10), naming ``--steps`` or
+    ``--sizes``, whichever lies farther beyond its default."""
+    def estimate(job):
+        name, n, _, engine = job
+        return job_steps(scenes[name], engine, dt) * job_cost(engine, n)
+
+    limit = guards.budget()
+    worst = max(jobs, key=estimate)
+    if estimate(worst) <= limit:
+        return
+    name, n, _, engine = worst
+    steps = job_steps(scenes[name], engine, dt)
+    option = "--steps" if scenes[name]["steps"] / SCENES[name].steps > n / max(CORE_SIZES) else "--sizes"
+    raise EdemError(f"{option}: the {name} scene at N = {n} in {engine} would take {estimate(worst):.3g} "
+                    f"body-steps ({steps} steps × {job_cost(engine, n):.3g} a step), above the run budget "
+                    f"{limit:.3g} ({guards.BUDGET_VARIABLE} to raise it)")
+
+
+class Progress:
+    """The bench's progress line on stderr, as a run's (:class:`edem.guards.Progress`): after PROGRESS_FIRST
+    s and then every PROGRESS_EVERY s, what is running, which of how many runs, for how long, and the
+    bench's time so far (a thread: a worker or a scene's settling does not come back before it is done)."""
+
+    def __init__(self, total: int):
+        self.total, self.start = total, time.monotonic()
+        self.now = (1, "starting", self.start)  # (run, what, since when): replaced whole, read whole
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._report, daemon=True)
+
+    def __enter__(self) -> Progress:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop.set()
+        self.thread.join()
+
+    def doing(self, k: int, what: str) -> None:
+        """Run ``k`` (from 1) of the total is at ``what`` from now on."""
+        self.now = (k, what, time.monotonic())
+
+    def _report(self) -> None:
+        wait = guards.PROGRESS_FIRST
+        while not self.stop.wait(wait):
+            k, what, since = self.now
+            now = time.monotonic()
+            print(f"edem bench: run {k} of {self.total}, {what}: {now - since:.0f} s so far "
+                  f"({now - self.start:.0f} s since the bench started)", file=sys.stderr, flush=True)
+            wait = guards.PROGRESS_EVERY
 
 
 def fit_exponent(sizes, seconds_per_step) -> float | None:
@@ -769,42 +966,46 @@ def main(args) -> int:
     names, thread_counts = _names("scenes", args.scenes, SCENES), _threads(args)
     if args.steps is not None and args.steps < 1:
         raise EdemError(f"--steps: must be at least 1, got {args.steps}")
-    out = check_out(args.out, "bench", force=args.force, known=KNOWN)
-    machine = _machine()  # before the workers: its load average is the other processes'
-    cache = ROOT / "out" / "bench_states"
-    dt = bench_dt()
     scenes = {name: dict(SCENES[name]._asdict(), steps=args.steps or SCENES[name].steps,
                          resettle=SCENES[name].resettle) for name in names}
-    rows = []
-    with tempfile.TemporaryDirectory(prefix=owned_prefix("edem-bench-")) as tmp:
-        for name in names:
-            for n in sizes:
-                files = {}
-                for threads in thread_counts:
-                    for engine in engines:
-                        shape, kind = ENGINES[engine]
-                        if (not args.sizes and n not in SIZES and kind != "edem") or (
-                                kind in SINGLE_THREADED and threads != 1):
-                            continue
-                        if shape not in files:
-                            files[shape] = Path(tmp) / f"scene_{name}_{shape}_{n}.json"
-                            write_scene(files[shape], name, n, shape, dt, scenes[name]["steps"], cache)
-                        workdir = Path(tmp) / f"{name}_{engine}_{n}_{threads}"
-                        workdir.mkdir()
-                        result = run_worker(engine, files[shape], workdir, threads)
-                        result.update(scene=name, engine=engine, n=n, threads=threads)
-                        head = f"{name:4s} {engine:14s} N = {n:6d}, {_thread_text(threads)}:"
-                        if result["status"] == "ok":
-                            measure(result, n, threads)
-                            core = f" (kernels {result['advance_body_steps_per_s']:.3e}, run/advance " \
-                                f"{result['run_over_advance']:.2f})" if "run_over_advance" in result else ""
-                            print(f"{head} {result['body_steps_per_s']:.3e} body-steps/s{core}, set-up "
-                                  f"{result['setup_s']:.2f} s, peak {result['maxrss_mb']:.0f} MB, "
-                                  f"{result['contacts_per_body']:.2f} contacts/body, moving "
-                                  f"{result['moving_start']:.0%} → {result['moving_end']:.0%}", flush=True)
-                        else:
-                            print(f"{head} {result['status']}: {result['message'][:200]}", flush=True)
-                        rows.append(result)
+    jobs = [(name, n, threads, engine) for name in names for n in sizes for threads in thread_counts
+            for engine in engines
+            if not ((not args.sizes and n not in SIZES and ENGINES[engine][1] != "edem")
+                    or (ENGINES[engine][1] in SINGLE_THREADED and threads != 1))]
+    if not jobs:
+        raise EdemError(f"--threads: {', '.join(engines)} run at 1 thread only, and --threads has no 1: "
+                        "nothing to run")
+    dt = bench_dt()
+    check_budget(jobs, scenes, dt)
+    out = check_out(args.out, "bench", force=args.force)
+    machine = _machine()  # before the workers: its load average is the other processes'
+    cache = Cache.open()
+    rows, files = [], {}
+    with temporary("edem-bench-") as tmp:
+        with Progress(len(jobs)) as progress:
+            for k, (name, n, threads, engine) in enumerate(jobs, 1):
+                shape = ENGINES[engine][0]
+                if (name, n, shape) not in files:
+                    progress.doing(k, f"building the {name} scene of {n} {shape}s")
+                    files[name, n, shape] = Path(tmp) / f"scene_{name}_{shape}_{n}.json"
+                    write_scene(files[name, n, shape], name, n, shape, dt, scenes[name]["steps"], cache)
+                progress.doing(k, f"{name} in {engine} at N = {n}, {_thread_text(threads)}")
+                head = f"{name:4s} {engine:14s} N = {n:6d}, {_thread_text(threads)}:"
+                workdir = Path(tmp) / f"{name}_{engine}_{n}_{threads}"
+                workdir.mkdir()
+                result = run_worker(engine, files[name, n, shape], workdir, threads)
+                result.update(scene=name, engine=engine, n=n, threads=threads)
+                if result["status"] == "ok":
+                    measure(result, n, threads)
+                    core = f" (kernels {result['advance_body_steps_per_s']:.3e}, run/advance " \
+                        f"{result['run_over_advance']:.2f})" if "run_over_advance" in result else ""
+                    print(f"{head} {result['body_steps_per_s']:.3e} body-steps/s{core}, set-up "
+                          f"{result['setup_s']:.2f} s, peak {result['maxrss_mb']:.0f} MB, "
+                          f"{result['contacts_per_body']:.2f} contacts/body, moving "
+                          f"{result['moving_start']:.0%} → {result['moving_end']:.0%}", flush=True)
+                else:
+                    print(f"{head} {result['status']}: {result['message'][:200]}", flush=True)
+                rows.append(result)
     options = (("scenes", args.scenes), ("sizes", args.sizes), ("engines", args.engines),
                ("threads", args.threads), ("steps", args.steps), ("out", args.out))
     command = "edem bench" + "".join(f" --{k} {v}" for k, v in options if v)
@@ -817,7 +1018,7 @@ def main(args) -> int:
               "results": rows}
     report["summary"] = summarise(rows, bool(args.sizes))
     markdown = table(report)
-    with staged(out, "bench", force=args.force, known=KNOWN, sizes=sizes, engines=engines, scenes=names,
+    with staged(out, "bench", force=args.force, sizes=sizes, engines=engines, scenes=names,
                 threads=thread_counts) as staging:
         (staging / "bench.json").write_text(json.dumps(report, indent=1) + "\n")
         (staging / "bench.md").write_text(markdown)

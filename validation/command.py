@@ -11,9 +11,8 @@ is missing (unless ``--allow-missing``); bad input raises an EdemError whose mes
 from __future__ import annotations
 
 import fnmatch
-import math
-import os
 import platform
+import stat
 import sys
 import time
 from dataclasses import dataclass, field
@@ -25,12 +24,15 @@ import numpy as np
 from edem.case import load_case
 from edem.engines import engine_label, package, parse_engine, run_engine
 from edem.errors import EdemError
+from edem.guards import note
 from edem.safety import check_out
+from edem.threads import cores, thread_count
 from edem.timestep import default_dt
 
 from . import chung_ooi, ensembles, families, frontier, gold, mass_models, metrics, report, silo
 from .catalog import CASES_DIR, mass_case_paths, seed_case_paths
 from .compare import FAILING, Row, judge, load_tolerances
+from .options import TOLERANCE_SCALES
 from .revision import revision
 from .runner import Job, run_jobs
 
@@ -136,13 +138,51 @@ def _select_engines(text: str) -> list[str]:
     return list(labels)
 
 
+def _tolerances(text: str | None):
+    """The tolerances table of ``--tolerances`` (default: validation/tolerances.toml); EdemError naming the
+    option when the path is missing, a folder, not a regular file (a device, a FIFO: never opened, which
+    could block) or not UTF-8 text."""
+    if text is None:
+        return load_tolerances()
+    path = Path(text)
+    try:
+        mode = path.stat().st_mode
+    except OSError as exc:
+        raise EdemError(f"--tolerances: {path}: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(mode):
+        raise EdemError(f"--tolerances: {path} is a folder, not a tolerances file")
+    if not stat.S_ISREG(mode):
+        raise EdemError(f"--tolerances: {path} is not a regular file (a device, a FIFO or a socket): give "
+                        "a TOML file")
+    try:
+        return load_tolerances(path)
+    except UnicodeDecodeError as exc:
+        raise EdemError(f"--tolerances: {path} is not UTF-8 text (byte {exc.start}): {exc.reason}") from None
+    except OSError as exc:
+        raise EdemError(f"--tolerances: {path} cannot be read: {exc.strerror or exc}") from None
+
+
+def _workers(requested: int | None, jobs: int) -> int:
+    """The pool's size: ``--workers`` (default: every core), at most the cores and the jobs, with a note when
+    that caps a request (each job is one process at one thread, so a worker more than the cores only waits;
+    one more than the jobs only costs its memory)."""
+    most = min(cores(), max(jobs, 1))
+    if requested is None:
+        return most
+    if requested > most:
+        note(f"--workers {requested} capped at {most} (the {cores()} cores, the {jobs} runs)")
+    return min(requested, most)
+
+
 def plan_run(args) -> Plan:
     """Check every option and build the job list; EdemError naming the option on bad input."""
-    workers = (os.cpu_count() or 1) if args.workers is None else args.workers
-    if workers < 1:
-        raise EdemError(f"--workers: must be at least 1, got {workers}")
-    if not (math.isfinite(args.tolerance_scale) and args.tolerance_scale > 0):
-        raise EdemError(f"--tolerance-scale: must be a positive number, got {args.tolerance_scale}")
+    if args.workers is not None and args.workers < 1:
+        raise EdemError(f"--workers: must be at least 1, got {args.workers}")
+    low, high = TOLERANCE_SCALES
+    if not low <= args.tolerance_scale <= high:
+        raise EdemError(f"--tolerance-scale: must be a number from {low:g} to {high:g}, got "
+                        f"{args.tolerance_scale}")
+    thread_count()  # a bad EDEM_THREADS is the user's error now, not every core run's later
     suite = [p for p in chung_ooi.points(args.quick) if fnmatch.fnmatchcase(p.case.name, args.cases)]
     cases, mass_cases = _select_cases(args.cases, args.quick, others=bool(suite))
     engines = _select_engines(args.engines)
@@ -154,8 +194,8 @@ def plan_run(args) -> Plan:
     if args.update_gold and (args.quick or "edem" not in engines or args.cases != "*"):
         raise EdemError("--update-gold: needs a full run of the core on every case (no --quick, --cases '*', "
                         "edem among --engines)")
-    out = check_out(args.out, "validate", force=args.force, known=report.KNOWN)
-    tolerances = load_tolerances(args.tolerances) if args.tolerances else load_tolerances()
+    out = check_out(args.out, "validate", force=args.force, preserved=report.PRESERVED)
+    tolerances = _tolerances(args.tolerances)
     names = {parse_engine(e)[0]: e for e in engines}
     levelset = names.get("yade-levelset")
     ensemble_plan = [] if args.quick else ensembles.plan(mass_cases, names)
@@ -192,8 +232,9 @@ def plan_run(args) -> Plan:
     jobs += frontier.jobs(seed, names, args.quick)
     jobs += chung_ooi.jobs(suite, engines)
     tolerances.check_coverage([r for r in rows if checked(tolerances, r[2])])
-    return Plan(cases, mass_cases, engines, _unique(jobs), tolerances, rows, chosen, family_jobs, tilt_cases,
-                workers, out, args.quick, levelset, ensemble_plan, suite, silo_runs)
+    jobs = _unique(jobs)
+    return Plan(cases, mass_cases, engines, jobs, tolerances, rows, chosen, family_jobs, tilt_cases,
+                _workers(args.workers, len(jobs)), out, args.quick, levelset, ensemble_plan, suite, silo_runs)
 
 
 def checked(tolerances, engine: str) -> bool:

@@ -13,6 +13,11 @@ from importlib.util import find_spec
 from edem.cli import add_force_argument
 from edem.errors import EdemError
 
+TOLERANCE_SCALES = (1e-6, 1e3)
+"""The range of ``--tolerance-scale``: at 1e-6 the tightest tolerance (rtol 1e-3) is 1e-9, still far above
+double rounding, and tightening until the core fails needs 1e-5 (it is 2e-7 off collide_headon's rtol of
+2e-3); at 1e3 the loosest (rtol 0.4) is 400, a check that passes anything within 400 times its reference.
+Outside, the scale tests round-off or nothing (``1e-300`` was accepted)."""
 NEEDS = ("matplotlib", "tqdm")
 """What the commands import beyond the core's packages: the ``validation`` extra (which adds pymunk, an
 engine that is reported as missing without it)."""
@@ -20,7 +25,8 @@ engine that is reported as missing without it)."""
 
 def _main(command: str, module: str):
     """The command's function: its module's ``main``, or an EdemError naming the extra to install when a
-    package it needs is missing."""
+    package it needs is missing (``edem.cli`` has checked ``NUMBA_NUM_THREADS`` before: the module imports
+    numba, which reads the variable then)."""
 
     def main(args) -> int:
         missing = [name for name in NEEDS if find_spec(name) is None]
@@ -53,8 +59,10 @@ def add_validate_arguments(p) -> None:
     )
     p.add_argument("--out", default="reports", help="report folder (default: reports/)")
     p.add_argument("--quick", action="store_true", help="the CI subset (a few minutes on two cores)")
-    p.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
-    p.add_argument("--tolerance-scale", type=float, default=1.0, help="multiply every tolerance by F")
+    p.add_argument("--workers", type=int, default=None,
+                   help="parallel processes (default: all cores; at most the cores and the runs)")
+    p.add_argument("--tolerance-scale", type=float, default=1.0,
+                   help=f"multiply every tolerance by F ({TOLERANCE_SCALES[0]:g} to {TOLERANCE_SCALES[1]:g})")
     p.add_argument("--update-gold", action="store_true", help="rewrite validation/gold from this run")
     p.add_argument("--allow-missing", action="store_true", help="missing engines do not fail the run")
     p.add_argument("--dask-scheduler", default=None, help="run on a Dask cluster at this address")
