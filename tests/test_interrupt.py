@@ -207,6 +207,7 @@ def test_a_pool_worker_stopped_by_sigterm_exits_at_once_and_cleans_up(where, tmp
 
 
 SPINNER = """
+import os
 import tempfile
 import numba
 from edem import safety
@@ -221,7 +222,7 @@ def _spin(n):
 def spin(n):
     safety.make_temporary(tempfile.gettempdir(), "edem-yade-")   # as a YADE job's
     _spin(1)   # compiled now: the loop starts right after the line
-    print("spinning", flush=True)
+    os.write(1, b"spinning\\n")   # one write, atomic on a pipe: the two workers' lines never interleave
     return _spin(n)
 """
 POOL = """

@@ -19,8 +19,9 @@ def git_output(*argv) -> str | None:
 
 
 def revision() -> dict:
-    """The project's commit and whether its tree has uncommitted changes (None where git cannot say)."""
-    dirty = git_output("status", "--porcelain")
+    """The project's commit and whether its tree has uncommitted changes (None where git cannot say).
+    ``reports/`` is the report's own output, not an input: a report regenerated in place does not count."""
+    dirty = git_output("status", "--porcelain", "--", ".", ":(exclude)reports")
     return {"commit": git_output("rev-parse", "HEAD") or "none (no commit yet)",
             "uncommitted_changes": bool(dirty) if dirty is not None else None}
 
