@@ -20,10 +20,10 @@ import traceback
 from importlib.metadata import entry_points
 from pathlib import Path
 
-from .engines import names
-from .errors import CaseError, EdemError, EngineMissing, EngineRefusal, UsageError
-from .safety import EXIT_INTERRUPTED, remove_stale_temp
-from .threads import numba_threads
+from ._engines import engine_names
+from ._errors import CaseError, EdemError, EngineMissing, EngineRefusal, UsageError
+from ._safety import EXIT_INTERRUPTED, remove_stale_temp
+from ._threads import numba_threads
 
 EXIT_FAIL, EXIT_INPUT, EXIT_MISSING, EXIT_REFUSED = 1, 2, 3, 4
 COMMANDS = "edem.commands"
@@ -40,10 +40,10 @@ def doing(what: str) -> None:
 
 
 def _run(args) -> int:
-    from .case import load_case
-    from .engines import engine_label, parse_engine, run_engine
-    from .output import write_run
-    from .safety import check_out, is_safe_name
+    from ._case import load_case
+    from ._engines import engine_label, parse_engine, run_engine
+    from ._output import write_run
+    from ._safety import check_out, is_safe_name
 
     doing(f"reading the case file {args.case}")
     case = load_case(args.case)
@@ -57,7 +57,7 @@ def _run(args) -> int:
     out = Path(args.out) if args.out is not None else Path("out") / case.name / label.replace(":", "-")
     check_out(out, "run", force=args.force)  # before the run, which may take long
     if args.threads is not None:
-        from .fast import thread_count
+        from ._compiled import thread_count
 
         os.environ["EDEM_THREADS"] = str(thread_count(args.threads))  # the core's engine reads it
     doing(f"running {case.name} ({args.case}) in {label}")
@@ -69,7 +69,7 @@ def _run(args) -> int:
     print(
         f"{case.name} [{label}]: {result.steps} steps of dt = {result.dt:.4g} s "
         f"in {result.wall_time_s:.2f} s, "
-        f"{len(result.impacts)} contact episodes -> {out}"
+        f"{len(result.impacts)} impacts -> {out}"
     )
     if first and first["post"]:
         pre, post = first["pre"], first["post"]
@@ -105,14 +105,15 @@ def parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run one case in one engine; writes trajectory.csv and summary.json")
     r.add_argument("case", help="case file (TOML)")
     r.add_argument("--engine", default="edem",
-                   help="NAME or NAME:N, a registered engine: " + " | ".join(names()) + " (default: edem)")
+                   help="NAME or NAME:N, a registered engine: " + " | ".join(engine_names())
+                   + " (default: edem)")
     r.add_argument("--out", help="output folder (default: out/CASE/ENGINE)")
     r.add_argument("--max-body-steps", type=float, metavar="N",
                    help="refuse a run estimated above N body-steps (default: $EDEM_MAX_BODY_STEPS or 1e10)")
     r.add_argument("--threads", metavar="N",
                    help="the core's threads (default: $EDEM_THREADS, else all cores; fewer than "
-                        "edem.fast.PARALLEL_BODIES = 256 bodies run on one; the results are the same bit for "
-                        "bit)")
+                        "256 bodies (PARALLEL_BODIES, edem/_compiled.py) run on one; the results are the "
+                        "same bit for bit)")
     add_force_argument(r)
     r.set_defaults(func=_run)
     _add_commands(sub)

@@ -4,9 +4,9 @@ Covered: one body (circle, ellipse, or rectangle touching with one corner) on wa
 restitution at the contact point and Coulomb friction (:func:`edem_reference.impact_theory.wall_impact`;
 Stronge's energetic restitution where the slip changes), and two circles/ellipses colliding without friction
 (:func:`edem_reference.impact_theory.pair_impact`). The bodies fly ballistically (uniform gravity, constant
-spin); the first touching time is a root of a gap computed from support functions only (:mod:`edem.shapes`),
+spin); the first touching time is a root of a gap computed from support functions only (:mod:`edem._shapes`),
 not from the core's contact code. For circles the impact record's ``t_end`` adds the force-clipped
-spring–dashpot contact time of the case's stiffness. Anything else raises :class:`edem.errors.EngineRefusal`.
+spring–dashpot contact time of the case's stiffness. Anything else raises :class:`edem.EngineRefusal`.
 See docs/engines/analytic.md.
 """
 
@@ -18,10 +18,19 @@ import time
 import numpy as np
 from scipy.optimize import brentq
 
-from edem.errors import EngineRefusal
-from edem.output import RunResult, TrajectoryRecorder, final_states
-from edem.restitution import clipped_duration, damping_ratio
-from edem.shapes import CIRCLE, RECTANGLE, rectangle_corners, support, support_point
+from edem import (
+    CIRCLE,
+    RECTANGLE,
+    EngineRefusal,
+    RunResult,
+    TrajectoryRecorder,
+    clipped_duration,
+    damping_ratio,
+    final_states,
+    rectangle_corners,
+    support,
+    support_point,
+)
 
 from .engines import refuse_segments_and_sinks
 from .impact_theory import pair_impact, wall_impact

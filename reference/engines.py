@@ -1,8 +1,7 @@
 """The reference engines, registered in the group ``edem.engines`` (this project's pyproject) as pymunk,
 yade-circle, yade-clump, yade-levelset and analytic."""
 
-from edem.engines import Engine
-from edem.errors import EngineRefusal
+from edem import Engine, EngineRefusal
 
 YADE_STEP = 280.0
 """YADE's fixed cost of a step in body-steps (0.18 µs each): measured 47–64 µs per step of one body (a drop at

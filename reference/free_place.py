@@ -1,5 +1,5 @@
 """A free place for a body a sink puts back: the reference engines' one implementation of
-:meth:`edem.sinks.Sinks._reinsert`'s rule (a random point of the reinsert region where the body's bounding
+:meth:`edem._sinks.Sinks._reinsert`'s rule (a random point of the reinsert region where the body's bounding
 circle overlaps no other body's bounding circle and no wall).
 
 Plain Python on purpose (no numpy, no edem): the pymunk adapter imports it as

@@ -6,11 +6,11 @@ counter-clockwise positive, ``r × P = r_x P_y − r_y P_x``, the velocity of a 
 ``v + ω ẑ × r = (v_x − ω r_y, v_y + ω r_x)``.
 
 Wall contact: ``n`` is the wall's unit normal into the body's side, ``t = (n_y, −n_x)`` (a floor with n = +y
-has t = +x, the notes' frame). With ``r_n = r·n``, ``r_t = r·t`` an impulse ``P = p_n n + p_t t`` at the
+has t = +x, docs/theory.md's frame). With ``r_n = r·n``, ``r_t = r·t`` an impulse ``P = p_n n + p_t t`` at the
 contact changes the contact point's velocity ``(u_n, u_t)`` by ``W (p_n, p_t)``, with the mobilities
-``W_nn = 1/m + r_t²/I``, ``W_tt = 1/m + r_n²/I``, ``W_nt = −r_n r_t/I`` (the notes' M_nn, M_tt, M_tn).
+``W_nn = 1/m + r_t²/I``, ``W_tt = 1/m + r_n²/I``, ``W_nt = −r_n r_t/I`` (docs/theory.md's M_nn, M_tt, M_tn).
 
-The spring–dashpot's restitution and contact time are in :mod:`edem.restitution` (not repeated here).
+The spring–dashpot's restitution and contact time are in :mod:`edem._restitution` (not repeated here).
 """
 
 from __future__ import annotations
@@ -54,10 +54,10 @@ def wall_impact(m, I, r_contact, n, v, omega, e, mu, law="stronge") -> WallImpac
       (the slip stops or reverses with ``r_n r_t ≠ 0``).
 
     Each phase is linear in p, so both are exact piecewise (a quadratic per phase for Stronge). With no
-    initial slip the path is one phase and the result is the notes' formulas (Newton = Poisson = Stronge):
-    ``μ_eff = min(μ, μ_crit)``, ``p_t = −sgn(W_nt) μ_eff p_n``, ``p_n = −(1+e) u_n / (W_nn − μ_eff |W_nt|)``;
-    for the dropped ellipse ``μ_crit = |d| h/(k² + h²)`` (:func:`ellipse_floor_drop`). With initial slip or
-    spin the three laws can differ (the notes); Newton's is not offered.
+    initial slip the path is one phase and the result is docs/theory.md's formulas (Newton = Poisson =
+    Stronge): ``μ_eff = min(μ, μ_crit)``, ``p_t = −sgn(W_nt) μ_eff p_n``, ``p_n = −(1+e) u_n / (W_nn − μ_eff
+    |W_nt|)``; for the dropped ellipse ``μ_crit = |d| h/(k² + h²)`` (:func:`ellipse_floor_drop`). With initial
+    slip or spin the three laws can differ (docs/theory.md); Newton's is not offered.
     """
     if law not in LAWS:
         raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -149,7 +149,7 @@ class PairImpact:
 
 
 def pair_impact(m1, I1, m2, I2, r1, r2, n, v1, w1, v2, w2, e) -> PairImpact:  # noqa: E741
-    """Frictionless impact of two rigid bodies at one point (the notes' two-body formula).
+    """Frictionless impact of two rigid bodies at one point (docs/theory.md's two-body formula).
 
     ``r1``, ``r2``: from each centroid to the contact point; ``n``: unit normal from body 1 towards body 2.
     ``u_n = n·[(v2 + w2 ẑ×r2) − (v1 + w1 ẑ×r1)] < 0``, ``J = −(1+e) u_n / K`` with
@@ -172,8 +172,8 @@ def pair_impact(m1, I1, m2, I2, r1, r2, n, v1, w1, v2, w2, e) -> PairImpact:  # 
 
 
 def ellipse_floor_drop(a, b, theta, m, I, v0, e, mu) -> dict:  # noqa: E741
-    """The notes' explicit formulas for an ellipse (semi-axes a, b, tilt θ in radians, mass m, inertia I)
-    dropped without spin at speed v0 > 0 onto a floor with restitution e and friction μ.
+    """The explicit formulas of docs/theory.md for an ellipse (semi-axes a, b, tilt θ in radians, mass m,
+    inertia I) dropped without spin at speed v0 > 0 onto a floor with restitution e and friction μ.
 
     Lowest point at centroid + (d, −h): ``h = √(a² sin²θ + b² cos²θ)``, ``d = −(a²−b²) sinθ cosθ / h``;
     ``k² = I/m``, ``M_tt = 1/m + h²/I``, ``M_nn = 1/m + d²/I``, ``M_tn = d h/I``, ``κ = d²/k²``;

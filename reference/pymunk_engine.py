@@ -10,7 +10,7 @@ start to its end (both faces act; pymunk's segment collides as a capsule, so its
 0, like the core's), with the same restitution and friction as the other walls.
 
 Sinks: after each step, a body whose centre is in a sink's region is recorded (t, body, its mass) and taken
-out of the space at rest, where it left (the core's rule, :mod:`edem.sinks`); with a reinsert region it is
+out of the space at rest, where it left (the core's rule, :mod:`edem._sinks`); with a reinsert region it is
 put back at rest at a free random place of it (:func:`edem_reference.free_place.free_place`), or waits out of
 the space and is tried again after every later step.
 
@@ -31,13 +31,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from edem.engines import engine_label
-from edem.errors import EngineMissing, EngineRefusal, SimulationBlowUp
-from edem.guards import Progress
-from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
-from edem.shapes import CIRCLE, ELLIPSE, RECTANGLE
-from edem.sinks import SEED, TRIES
-from edem.timestep import default_dt
+from edem import (
+    CIRCLE,
+    ELLIPSE,
+    RECTANGLE,
+    SINK_SEED,
+    SINK_TRIES,
+    EngineMissing,
+    EngineRefusal,
+    ImpactRecorder,
+    Progress,
+    RunResult,
+    SimulationBlowUp,
+    TrajectoryRecorder,
+    default_dt,
+    engine_label,
+    final_states,
+)
 
 from .free_place import free_place, sink_tables, wall_tuples
 
@@ -181,7 +191,7 @@ class Sinks:
 
     def __init__(self, case, model: Model):
         self.case, self.model = case, model
-        self.rng = random.Random(SEED)
+        self.rng = random.Random(SINK_SEED)
         self.walls = wall_tuples(case)
         self.radius = [b.shape.bounding_radius for b in case.bodies]
         self.active = [True] * len(case.bodies)
@@ -206,7 +216,7 @@ class Sinks:
         others = [(b.position.x, b.position.y, self.radius[j]) for j, b in enumerate(self.model.bodies)
                   if self.active[j]]
         place = free_place(self.rng, self.case.sinks[k].reinsert_region, self.radius[i], self.walls, others,
-                           TRIES)
+                           SINK_TRIES)
         if place is None:
             return False
         body = self.model.bodies[i]
@@ -247,7 +257,7 @@ def _parameters(case, model: Model, resolution: int, own_mass: bool, dt: float, 
         "wall_point": "pymunk's contact point (impulses: no overlap to take a middle of)",
         "gravity": list(case.gravity),
         "dt": dt,
-        "dt_source": "case" if case.dt is not None else "edem.timestep.default_dt (the core's T_c/50)",
+        "dt_source": "case" if case.dt is not None else "edem.default_dt (the core's T_c/50)",
         "iterations": model.space.iterations,
         "collision_slop": model.space.collision_slop,
         "collision_bias": model.space.collision_bias,
@@ -257,8 +267,9 @@ def _parameters(case, model: Model, resolution: int, own_mass: bool, dt: float, 
                   if w.is_segment else "static box, face on the wall line" for w in case.walls],
         "sinks": sink_tables(case),
         "sink_rule": ("after every step: a centre in a region leaves the space at rest (recorded t, body, "
-                      f"mass); reinserted at rest at a free place (random.Random({SEED}), {TRIES} draws per "
-                      "try; bounding circles clear of bodies and walls), else tried after every later step"),
+                      f"mass); reinserted at rest at a free place (random.Random({SINK_SEED}), {SINK_TRIES} "
+                      "draws per try; bounding circles clear of bodies and walls), else tried after every "
+                      "later step"),
         "wall_half_length": model.wall_half_length,
         "pymunk_version": pymunk.version,
         "chipmunk_version": pymunk.chipmunk_version,

@@ -31,17 +31,31 @@ from pathlib import Path
 
 import numpy as np
 
-from edem.case import OVERLAP_TOLERANCE, bounding_circle_pairs
-from edem.engines import engine_label
-from edem.errors import EngineFailure, EngineMissing, EngineRefusal, SimulationBlowUp
-from edem.guards import Progress, run_dt, run_steps
-from edem.output import ImpactRecorder, RunResult, TrajectoryRecorder, final_states
-from edem.restitution import damping_ratio
-from edem.safety import run_child, temporary
-from edem.shapes import CIRCLE, ELLIPSE
-from edem.sinks import SEED, TRIES
+from edem import (
+    CIRCLE,
+    ELLIPSE,
+    OVERLAP_TOLERANCE,
+    SINK_SEED,
+    SINK_TRIES,
+    EngineFailure,
+    EngineMissing,
+    EngineRefusal,
+    ImpactRecorder,
+    Progress,
+    RunResult,
+    SimulationBlowUp,
+    TrajectoryRecorder,
+    bounding_circle_pairs,
+    damping_ratio,
+    engine_label,
+    final_states,
+    run_dt,
+    run_steps,
+    temporary,
+)
 
 from .free_place import sink_tables, wall_clearance, wall_tuples
+from .processes import run_child
 from .yade_worker import EXIT_NO_YADE, PROGRESS_TAG
 
 DEBIAN_PYTHON = "/usr/bin/python3"
@@ -246,7 +260,7 @@ def yade_spec(case, walls: list[dict], python: str, yade_py: str, extra_engine: 
                     "zeta": damping_ratio(case.contact.restitution), "friction": case.contact.friction},
         "walls": [dict(w, friction=case.wall_friction(k)) for k, w in enumerate(walls)],
         "sinks": sink_tables(case),
-        "free_walls": wall_tuples(case), "seed": SEED, "tries": TRIES,
+        "free_walls": wall_tuples(case), "seed": SINK_SEED, "tries": SINK_TRIES,
         "sink_period": 1 if len(case.bodies) <= PER_STEP_MAX_BODIES else SINK_PERIOD,
     }
 
@@ -276,7 +290,7 @@ def material_dashpots(case, spec: dict, scale: float = 1.0) -> str:
 
 def _progress(spec: dict, bodies: int):
     """A function of one of the worker's stderr lines: a line ``PROGRESS_TAG ITER`` becomes edem's progress
-    line (:class:`edem.guards.Progress`, which prints after 5 s and every 10 s) and gives True."""
+    line (:class:`edem.Progress`, which prints after 5 s and every 10 s) and gives True."""
     progress = Progress(spec["steps"], bodies, spec["dt"])
 
     def on_line(line: str) -> bool:
@@ -292,7 +306,7 @@ def _progress(spec: dict, bodies: int):
 def _run_worker(case, label: str, spec: dict, python: str, yade_py: str, timeout: float) -> dict:
     """Run the worker on ``spec`` in a temporary folder and return its JSON output. The worker dies with this
     process (also on SIGKILL); the folder is named after this process, so that a later edem removes it if
-    this process is killed (:func:`edem.safety.remove_stale_temp`)."""
+    this process is killed (:func:`edem.remove_stale_temp`)."""
     env = dict(os.environ, OMP_NUM_THREADS="1")
     with temporary("edem-yade-") as tmp:
         spec_path, out_path = Path(tmp) / "case.json", Path(tmp) / "result.json"
@@ -377,8 +391,8 @@ def run_spec(case, label: str, spec: dict, described, python: str, yade_py: str,
             "in a region is recorded (t = the end of that step, body, mass) and parked at rest where it left "
             "(blockedDOFs xyzXYZ, mask 0, its interactions erased; not O.bodies.erase, so that it can come "
             "back); with a reinsert region it is put back at rest (mask and blockedDOFs zXY restored, clump "
-            f"members moved with it) at a free place (random.Random({SEED}), {TRIES} draws per try; bounding "
-            "circles clear of bodies and walls), else tried again at every later check")
+            f"members moved with it) at a free place (random.Random({SINK_SEED}), {SINK_TRIES} draws per "
+            "try; bounding circles clear of bodies and walls), else tried again at every later check")
     return RunResult(case=case.name, engine=label, engine_version=f"YADE {out['yade_version']}",
                      dt=out["dt"], steps=out["steps"], wall_time_s=wall_time, trajectory=trajectory,
                      impacts=impacts, final=final, parameters=parameters, outflow=outflow)

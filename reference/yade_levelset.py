@@ -18,10 +18,7 @@ import math
 
 import numpy as np
 
-from edem.engines import engine_label
-from edem.errors import EngineRefusal
-from edem.output import RunResult
-from edem.shapes import CIRCLE, ELLIPSE, RECTANGLE
+from edem import CIRCLE, ELLIPSE, RECTANGLE, EngineRefusal, RunResult, engine_label
 
 from .engines import refuse_segments_and_sinks
 from .yade_engine import (

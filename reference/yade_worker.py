@@ -132,7 +132,7 @@ class Recorder:
         self.prev_t, self.prev_vel, self.prev_contacts = t, vel, contacts
         if t >= self.next_t - self.tol:
             self.samples.append([t, self.states(t, vel)])
-            # the first multiple of the interval beyond t, as edem.output.TrajectoryRecorder computes it
+            # the first multiple of the interval beyond t, as edem.TrajectoryRecorder computes it
             self.next_t = (math.floor((t + self.tol) / self.interval) + 1.0) * self.interval
 
     def fix(self, inter, key, mass):

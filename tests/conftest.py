@@ -1,13 +1,33 @@
+"""What the three layers of tests share (tests/core/, tests/engines/, tests/harness/): the layer's marker on
+each test, the seed cases' paths and a one-body case builder. It imports the core only: tests/core/ runs
+without the adapters and the harness installed."""
+
 import math
 from pathlib import Path
 
 import pytest
 
-from edem.case import case_from_dict
-from edem_validation.catalog import seed_case_paths
+from edem._case import case_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES = seed_case_paths()
+SEED_CASES = (
+    "drop_ar15_mu00", "drop_ar15_mu05", "drop_ar20_mu00", "drop_ar20_mu05",
+    "launch_circle", "launch_ellipse", "launch_rectangle",
+    "collide_headon", "collide_oblique",
+)  # fmt: skip
+"""The seed paper's cases (Figs. 2-5), named here so that the core layer finds them without importing the
+harness; ``tests/harness/test_catalog.py`` checks that the list is the harness's own."""
+CASES = [ROOT / "validation" / "cases" / f"{name}.toml" for name in SEED_CASES]
+LAYERS = ("core", "engines", "harness")
+
+
+def pytest_collection_modifyitems(items):
+    """Mark each test with its layer, the folder it lives in (``pytest -m core`` runs the core layer)."""
+    for item in items:
+        path = item.path.resolve()
+        layer = path.relative_to(ROOT / "tests").parts[0] if path.is_relative_to(ROOT / "tests") else None
+        if layer in LAYERS:
+            item.add_marker(getattr(pytest.mark, layer))
 
 
 def one_body_case(

@@ -18,8 +18,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from PIL import Image
 
-from edem.engines import parse_engine
-from edem.shapes import CIRCLE, ELLIPSE
+from edem import CIRCLE, ELLIPSE, parse_engine
 from edem_reference.pymunk_engine import ellipse_vertices
 
 from .runner import worker_pool
@@ -136,17 +135,19 @@ def _render(args) -> Path:
     return render(*args)
 
 
-def seed_animations(ev, plot_dir: Path) -> dict[str, Path]:
-    """An animation per seed case with at least one engine's run: case name -> its GIF in ``plot_dir``; none
-    in ``--quick`` (its budget is the test suite's: the pool and the frames cost a few seconds)."""
-    if ev.plan.quick:
+def seed_animations(context, results, workers: int, plot_dir: Path) -> dict[str, Path]:
+    """An animation per seed case with at least one engine's run (``results``: the run's
+    :class:`edem_validation.check.Results`): case name -> its GIF in ``plot_dir``, drawn in a pool of up to
+    ``workers``; none in ``--quick`` (its budget is the test suite's: the pool and the frames cost a few
+    seconds)."""
+    if context.quick:
         return {}
     tasks = []
-    for case in ev.plan.cases:
-        results = {e: r for e, r in ev.case_results(case.name).items() if parse_engine(e)[0] != "analytic"}
-        if results:
-            tasks.append((scene(case, results, FRAMES), plot_dir / f"{case.name}_animation.gif"))
-    workers = min(ev.plan.workers, len(tasks))
+    for case in context.seed.values():
+        got = {e: r for e, r in results.case_results(case.name).items() if parse_engine(e)[0] != "analytic"}
+        if got:
+            tasks.append((scene(case, got, FRAMES), plot_dir / f"{case.name}_animation.gif"))
+    workers = min(workers, len(tasks))
     if workers <= 1:
         paths = [render(*task) for task in tasks]
     else:

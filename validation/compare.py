@@ -1,18 +1,20 @@
-"""Tolerances (``validation/tolerances.toml``) and the check of one value against its reference.
+"""Tolerances (``validation/tolerances.toml``, the case tables') and the check of one value against its
+expected value (a row of results.csv, whichever check made it).
 
 An entry names a case glob, a metric glob and an engine glob, with ``rtol``, ``atol`` and a one-line
 ``reason``; optional ``bias`` is the relative difference the reason predicts (the check is then against
 ref·(1 + bias)), optional ``status = "info"`` or ``"not comparable"`` reports the row without checking it
-(for a baseline not expected to agree), optional ``reference``
-("analytic", "analytic-translational", "analytic-circle": the analytic engine on the equal-area circles,
-"edem", "yade-levelset": the true-shape level-set engine, same law as the core) overrides the metric's
-default reference. The most specific matching entry wins: an exact engine
-first, then an exact case, then an exact metric, then more literal characters; a tie is an error, and so is
-a checked (case, metric, engine) that no entry covers.
+(for a baseline not expected to agree), optional ``reference`` ("analytic", "analytic-translational",
+"analytic-circle": the analytic engine on the equal-area circles, "edem", "yade-levelset": the true-shape
+level-set engine, same law as the core) names the reference whose value is expected instead of the metric's
+default (:mod:`edem_validation.expected`). The most specific matching entry wins: an exact engine first,
+then an exact case, then an exact metric, then more literal characters; a tie is an error, and so is a
+checked (case, metric, engine) that no entry covers.
 
 Another package's engine (registered in ``edem.engines`` by another distribution than edem) is checked
 only where the file names it (an entry's engine glob other than ``*`` matches it): else its rows are
-``info``, its values shown against the reference (:func:`edem_validation.command.checked`).
+``info``, its values shown against the expected ones
+(:func:`edem_validation.checks.case_tables.rows.checked`).
 
 A value passes when |value − ref·(1 + bias)| ≤ scale·(atol + rtol·|ref|) (numpy.isclose, both tolerances
 times ``--tolerance-scale``).
@@ -26,7 +28,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from edem.errors import CaseError
+from edem import CaseError
 
 DEFAULT_PATH = Path(__file__).with_name("tolerances.toml")
 INFO_STATUSES = ("info", "not comparable")
@@ -170,14 +172,15 @@ FAILING = ("fail", "error")
 
 @dataclass
 class Row:
-    """One check: ``engine``'s ``value`` of ``metric`` on ``case`` against ``reference`` from ``source``."""
+    """One check: ``engine``'s ``value`` of ``metric`` on ``case`` against the ``expected`` value from
+    ``source`` (results.csv's column "reference")."""
 
     case: str
     metric: str
     unit: str
     engine: str
     value: float | None
-    reference: float | None
+    expected: float | None
     source: str
     tolerance: Tolerance | None
     status: str
@@ -186,23 +189,23 @@ class Row:
 
     @property
     def abs_error(self) -> float | None:
-        if self.value is None or self.reference is None:
+        if self.value is None or self.expected is None:
             return None
-        return abs(self.value - self.reference)
+        return abs(self.value - self.expected)
 
     @property
     def rel_error(self) -> float | None:
-        """value/ref − 1, the relative offset a bias is stated in; None at a zero reference."""
-        if self.abs_error is None or self.reference == 0.0:
+        """value/expected − 1, the relative offset a bias is stated in; None at a zero expected value."""
+        if self.abs_error is None or self.expected == 0.0:
             return None
-        return self.value / self.reference - 1.0
+        return self.value / self.expected - 1.0
 
 
-def judge(value: float, reference: float, tolerance: Tolerance, scale: float = 1.0) -> str:
+def judge(value: float, expected: float, tolerance: Tolerance, scale: float = 1.0) -> str:
     """"pass", "explained" (within the tolerance around a predicted bias), "fail", or the entry's own
     status for a row that is only reported."""
     if tolerance.status:
         return tolerance.status
-    if not within(value, reference, tolerance.rtol, tolerance.atol, scale, tolerance.bias):
+    if not within(value, expected, tolerance.rtol, tolerance.atol, scale, tolerance.bias):
         return "fail"
     return "explained" if tolerance.bias else "pass"

@@ -10,7 +10,7 @@ gaps, at rest.
 - ``pour_*.csv``: 600 bodies on a lattice above a 0.4 m wide box (ellipses at random angles); the case
   pours them in and lets the bed settle.
 - ``collapse_*.csv``: a column 0.15 m wide against the left wall, made by pouring 460 bodies into a
-  0.15 m wide box with the case's own contact law (run here with :func:`edem.fast.run_fast`), then
+  0.15 m wide box with the case's own contact law (run here with :func:`edem.run`), then
   shrinking each body by its deepest overlap (:func:`clear`; up to ≈ 0.1 mm at the base), so that the case
   loads (the loader allows overlaps of 0.1 % of a half-size only); the case removes the right-hand wall.
 - ``gas_ellipses.csv``: 300 ellipses on a lattice with random velocities (±0.5 m/s) and spins, for the
@@ -18,9 +18,9 @@ gaps, at rest.
 - ``ensembles/collapse_*s_seed{s}.csv``: the settled columns of the ensembles' collapses (below), one per
   seed s in ENSEMBLE_SEEDS, ENSEMBLE_BODIES bodies in a box ENSEMBLE_COLUMN wide.
 
-The ensembles (:func:`ensemble_case`, issue 10): small copies of the pour and the collapse, one per seed of
+The ensembles (:func:`ensemble_case`): small copies of the pour and the collapse, one per seed of
 the initial jitter (the bodies' sizes, aspect ratios and angles), run in the core and in a reference engine
-with the same seeds (validation/ensembles.py). A pour's bodies come from :func:`lattice` in memory; a
+with the same seeds (validation/checks/ensembles.py). A pour's bodies come from :func:`lattice` in memory; a
 collapse's settled column is read from its CSV (settling one costs about 2 s in the core).
 """
 
@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from edem.case import CSV_COLUMNS
+from edem import CSV_COLUMNS
 
 CASES = Path(__file__).resolve().parent / "cases"
 DENSITY = 2650.0
@@ -49,7 +49,7 @@ ENSEMBLES = CASES / "ensembles"
 ENSEMBLE_SEEDS = (1, 2, 3, 4, 5)
 """The seeds of every ensemble, the same in every engine."""
 ENSEMBLE_BODIES = 100
-"""Bodies in an ensemble's case (issue 10: at least 100; the cost of yade-levelset decides, see
+"""Bodies in an ensemble's case (at least 100; the cost of yade-levelset decides, see
 docs/engines/yade-levelset.md)."""
 ENSEMBLE_BOX = 0.1
 """Width of an ensemble pour's box (m): about ten grains, the bed about 0.1 m deep."""
@@ -131,8 +131,7 @@ def lattice(seed: int, n: int, shape: str, x0: float, width: float, y0: float) -
 def settled_column(shape: str, width: float, n: int, seed: int) -> list[dict]:
     """A column of ``n`` bodies poured into a box ``width`` wide and settled with the contact law of
     ``collapse_{shape}s.toml``, each body then shrunk just enough to clear its overlaps (:func:`clear`)."""
-    from edem.case import case_from_dict
-    from edem.fast import run_fast
+    from edem import case_from_dict, run
 
     with open(CASES / f"collapse_{shape}s.toml", "rb") as fh:
         contact = tomllib.load(fh)["contact"]
@@ -141,7 +140,7 @@ def settled_column(shape: str, width: float, n: int, seed: int) -> list[dict]:
              {"point": [width, 0.0], "normal": [-1.0, 0.0]}]
     data = {"name": f"column_{shape}", "duration": 0.8, "contact": contact, "walls": walls,
             "output_interval": 0.8, "bodies": body_dicts(bodies)}
-    result = run_fast(case_from_dict(data))
+    result = run(case_from_dict(data))
     for row, final in zip(bodies, result.final, strict=True):
         row.update(x=final["x"], y=final["y"], angle=math.degrees(final["angle"]))
     return clear(bodies, walls)
@@ -151,9 +150,7 @@ def clear(table: list[dict], walls: list[dict], margin: float = 1e-6) -> list[di
     """Shrink each body about its centre by its deepest overlap (with a body or a wall) plus ``margin``, as
     a fraction of its smaller half-size: a support function is at least that half-size, so every overlap
     becomes a gap. A settled bed's overlaps are a few per cent of a half-size at the bottom, nil on top."""
-    from edem.case import Body, bounding_circle_pairs
-    from edem.geometry import pair_geometry, wall_geometry
-    from edem.shapes import Shape
+    from edem import Body, Shape, bounding_circle_pairs, pair_geometry, wall_geometry
 
     bodies = [Body(Shape(r["shape"], r["a"], r["a"] if r["b"] == "" else r["b"]), r["density"],
                    (r["x"], r["y"]), math.radians(r["angle"])) for r in table]
@@ -180,7 +177,7 @@ def clear(table: list[dict], walls: list[dict], margin: float = 1e-6) -> list[di
 def ensemble_case(kind: str, shape: str, seed: int):
     """The ensemble case ``{kind}_{shape}s@seed{seed}`` (kind "pour" or "collapse"): the mass model's contact
     law and walls (``{kind}_{shape}s.toml``), ENSEMBLE_BODIES bodies of the seed, ENSEMBLE_DURATION."""
-    from edem.case import case_from_dict
+    from edem import case_from_dict
 
     path = CASES / f"{kind}_{shape}s.toml"
     with open(path, "rb") as fh:

@@ -4,7 +4,7 @@ A metric belongs to a group; a case gets the groups that apply to it (:func:`gro
 
 * ``impact``: the first wall impact of body 0: post vx, vy, ω, the apparent restitution vy⁺/v0
   (v0 = −pre vy), the contact duration t_end − t_start and the fraction of kinetic energy it took;
-* ``bounce``: the centroid's highest y and its time in the flights after the first two contact episodes;
+* ``bounce``: the centroid's highest y and its time in the flights after the first two impacts;
 * ``rest``: the final pose, y and the angle mod π in [−π/2, π/2) (not for circles: the angle is unseen);
 * ``launch``: horizontal travel and total rotation of body 0 from the start to the end;
 * ``collide``: both bodies' velocities and spins after their first contact, its duration, the kinetic
@@ -41,9 +41,9 @@ METRICS = {m.name: m for m in (
     Metric("impact1_duration", "s", "impact", "first impact: contact duration", closed_form=True),
     Metric("impact1_energy_loss", "1", "impact", "first impact: fraction of kinetic energy lost",
            closed_form=True),
-    Metric("bounce1_height", "m", "bounce", "peak centroid y after contact episode 1", closed_form=True),
+    Metric("bounce1_height", "m", "bounce", "peak centroid y after impact 1", closed_form=True),
     Metric("bounce1_time", "s", "bounce", "time of that peak", closed_form=True),
-    Metric("bounce2_height", "m", "bounce", "peak centroid y after contact episode 2"),
+    Metric("bounce2_height", "m", "bounce", "peak centroid y after impact 2"),
     Metric("bounce2_time", "s", "bounce", "time of that peak"),
     Metric("rest_y", "m", "rest", "final centroid y"),
     Metric("rest_angle", "rad", "rest", "final angle mod pi, in [-pi/2, pi/2)"),
@@ -84,17 +84,17 @@ def metric_names(case, groups) -> list[str]:
 
 
 def kinetic_energy(body, v: dict) -> float:
-    """½ m |v|² + ½ I ω² (J per metre) of ``body`` (an edem.case.Body) at ``v`` (vx, vy, omega)."""
+    """½ m |v|² + ½ I ω² (J per metre) of ``body`` (an edem.Body) at ``v`` (vx, vy, omega)."""
     return 0.5 * body.mass * (v["vx"] ** 2 + v["vy"] ** 2) + 0.5 * body.inertia * v["omega"] ** 2
 
 
-def episodes(result, body: int, prefix: str) -> list[dict]:
-    """The body's finished contact episodes with partners starting with ``prefix``, in time order."""
+def finished_impacts(result, body: int, prefix: str) -> list[dict]:
+    """The body's finished impacts with partners starting with ``prefix``, in time order."""
     return [e for e in result.impacts if e["body"] == body and e["other"].startswith(prefix) and e["post"]]
 
 
 def _impact(case, result) -> dict[str, float]:
-    eps = episodes(result, 0, "wall:")
+    eps = finished_impacts(result, 0, "wall:")
     if not eps:
         return {}
     first, body = eps[0], case.bodies[0]
@@ -109,7 +109,7 @@ def _impact(case, result) -> dict[str, float]:
 
 
 def _bounce(case, result) -> dict[str, float]:
-    eps = episodes(result, 0, "wall:")
+    eps = finished_impacts(result, 0, "wall:")
     track = result.body_track(0)
     t, y = track["t"], track["y"]
     out = {}
@@ -153,7 +153,7 @@ def _collide(case, result) -> dict[str, float]:
     out = {}
     start = [{"x": b.position[0], "y": b.position[1], "vx": b.velocity[0], "vy": b.velocity[1],
               "omega": b.spin} for b in case.bodies]
-    hits = [episodes(result, k, "body:") for k in (0, 1)]
+    hits = [finished_impacts(result, k, "body:") for k in (0, 1)]
     if all(hits):
         pre = post = 0.0
         for k, eps in enumerate(hits):

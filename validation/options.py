@@ -10,8 +10,7 @@ from __future__ import annotations
 from importlib import import_module
 from importlib.util import find_spec
 
-from edem.cli import add_force_argument
-from edem.errors import EdemError
+from edem import EdemError, add_force_argument
 
 TOLERANCE_SCALES = (1e-6, 1e3)
 """The range of ``--tolerance-scale``: at 1e-6 the tightest tolerance (rtol 1e-3) is 1e-9, still far above
@@ -47,7 +46,7 @@ def add_validate_command(sub) -> None:
 def add_bench_command(sub) -> None:
     b = sub.add_parser("bench", help="throughput of the core against YADE and pymunk on three scenes")
     add_bench_arguments(b)
-    b.set_defaults(func=_main("bench", "bench"))
+    b.set_defaults(func=_main("bench", "bench_command"))
 
 
 def add_validate_arguments(p) -> None:

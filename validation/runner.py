@@ -4,7 +4,7 @@ process pool or on a Dask cluster, always returned in job order with the same re
 A job never raises: an engine's EngineMissing, EngineRefusal and every other error (EngineFailure,
 SimulationBlowUp, a bug) become its outcome's status ``missing``, ``refused`` or ``error`` with the message.
 With one worker the jobs run in this process, so a test can monkeypatch an engine or
-``edem_validation.metrics.extract`` (tests/test_validate.py injects a wrong core value that way).
+``edem_validation.metrics.extract`` (tests/harness/test_validate.py injects a wrong core value that way).
 """
 
 from __future__ import annotations
@@ -19,16 +19,24 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-from edem.engines import engine_label, parse_engine, run_engine
-from edem.errors import EdemError, EngineMissing, EngineRefusal
-from edem.output import RunResult
-from edem.safety import die_with_parent, exit_now, remove_stale_temp
+from edem import (
+    EdemError,
+    EngineMissing,
+    EngineRefusal,
+    RunResult,
+    engine_label,
+    parse_engine,
+    remove_stale_temp,
+    run_engine,
+)
+from edem_reference.processes import die_with_parent, exit_now
 
 
 @dataclass(frozen=True)
 class Job:
-    """Run ``case`` in the engine ``spec``; ``groups`` are the metric groups to measure on it (none for a
-    mass model: :mod:`edem_validation.mass_models` measures those)."""
+    """Run ``case`` in the engine ``spec``; ``groups`` are the metric groups to measure on it
+    (:mod:`edem_validation.metrics`; none where the check measures the run itself: a mass model, a point of
+    the Chung & Ooi suite, a silo)."""
 
     case: object
     spec: str
@@ -51,6 +59,11 @@ class Outcome:
     message: str = ""
     wall_time_s: float = 0.0
     cpu_time_s: float = 0.0  # this process's CPU time over the run (a YADE subprocess's is not in it)
+
+
+def cpu_seconds(outcome: Outcome) -> float:
+    """The run's CPU time: YADE's time loop, timed in its subprocess, else the pool worker's."""
+    return outcome.result.parameters.get("yade_run_cpu_s", outcome.cpu_time_s)
 
 
 def run_job(job: Job) -> Outcome:
@@ -141,13 +154,12 @@ def _on_sigterm(signum, frame):
 
 def _start_worker(parent: int) -> None:
     """A pool worker's set-up: Ctrl-C is the parent's to handle (it stops the workers); SIGTERM, from the
-    parent stopping the pool, ends the worker at once, its YADE child killed and its temporary folders
-    removed (:func:`edem.safety.exit_now`); the parent's death kills it (SIGKILL, not SIGTERM: a worker in
-    compiled code, a numba kernel or LLVM compiling one, runs no Python signal handler until that returns,
-    and CI saw one outlive its SIGKILLed parent by more than 30 s); its YADE child then dies with it (its
-    own parent-death signal) and the next edem start removes its temporary folders
-    (:func:`edem.safety.remove_stale_temp`). The core runs on one thread unless EDEM_THREADS says
-    otherwise."""
+    parent stopping the pool, ends the worker at once, its YADE child killed and its temporary folders removed
+    (:func:`edem_reference.processes.exit_now`); the parent's death kills it (SIGKILL, not SIGTERM: a worker
+    in compiled code, a numba kernel or LLVM compiling one, runs no Python signal handler until that returns,
+    and CI saw one outlive its SIGKILLed parent by more than 30 s); its YADE child then dies with it (its own
+    parent-death signal) and the next edem start removes its temporary folders
+    (:func:`edem.remove_stale_temp`). The core runs on one thread unless EDEM_THREADS says otherwise."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_sigterm)
     die_with_parent(signal.SIGKILL, parent)
