@@ -32,7 +32,7 @@ as k_t → 0, the rigid-stick Schur complement 1/(W_nn − W_nt²/W_tt) as k_t �
 slides, 1/(W_nn + μσW_nt), σ the friction force's sign along t; the mobility kept ≥ W_nn/4
 (:data:`SLIDING_MOBILITY_FLOOR`). At k_t/k_n = 100 it meets rigid stick-and-slip theory within 1 % of v0
 (``tests/harness/test_explanations.py``); at the default k_t/k_n = 1 it damps frictional impacts more than the
-default mass, and no rigid theory decides between them (README, Force law).
+default mass, and no rigid theory decides between them (docs/physics.md, "Force law").
 
 Where (``wall_point``): a wall contact's force acts, and its velocity is taken, at the body's deepest point in
 the wall (``"deepest"``, the default: the seed's contact point) or half the depth back along the normal

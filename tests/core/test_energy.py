@@ -1,8 +1,8 @@
 """Energy of an elastic, frictionless gas of ellipses: the chord normal of two overlapping
 ellipses does not derive from a potential, so velocity Verlet need not conserve energy over many
 collisions. Measured here: 48 ellipses (a/b 1.2–2.5) packed at random angles with random velocities, no
-walls, no gravity, e = 1, μ = 0, 10⁵ steps at dt = T_c/25, T_c/50 (the default) and T_c/100 (README,
-"Energy")."""
+walls, no gravity, e = 1, μ = 0, 10⁵ steps at dt = T_c/25, T_c/50 (the default) and T_c/100
+(docs/limitations.md, "The model")."""
 
 import math
 

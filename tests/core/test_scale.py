@@ -1,6 +1,6 @@
 """Loading at scale: the cell-grid pair search equals brute force, and the vectorised start checks
-flag exactly what the per-body geometry flags. Speed itself is measured outside the suite (README: one
-million bodies)."""
+flag exactly what the per-body geometry flags. Speed itself is measured outside the suite
+(docs/measurements.md, "Loading a case")."""
 
 import itertools
 import math

@@ -324,8 +324,8 @@ def test_stick_slip_dashpot_mass_meets_rigid_theory(angle, friction):
 
 @pytest.mark.parametrize("angle", [30.0, 45.0])
 def test_stick_slip_dashpot_mass_damps_more_with_a_compliant_tangential_spring(angle):
-    """Why ``"stick-slip"`` is not the default (README, Force law): at the seed's k_t/k_n = 1 the sticking
-    contact's mass is heavier than the frictionless one, so the a/b = 1.5 drop (e 0.5, μ 0.5)
+    """Why ``"stick-slip"`` is not the default (docs/physics.md, "Force law"): at the seed's k_t/k_n = 1 the
+    sticking contact's mass is heavier than the frictionless one, so the a/b = 1.5 drop (e 0.5, μ 0.5)
     rebounds lower: vy⁺ 4.2–4.9 % of v0 below rigid stick theory against 2.2–2.9 % with the default
     (measured), a difference of about 2 % of v0 that no rigid reference can settle at this compliance."""
     from edem_reference.impact_theory import ellipse_floor_drop

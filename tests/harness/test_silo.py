@@ -71,7 +71,7 @@ def test_the_exponent_check_fails_a_wrong_law(exponent, status):
     """The family's evaluation on synthetic outflow records whose rate follows 300 (D/d − 2)^exponent
     grains/s: a 3/2 law passes the exponent check, a 5/2 law (Beverloo's 3D exponent) fails it. (At the
     measured rates, 60 (D/d − 2)^1.5, the free exponent scatters by 0.18 over 20 seeds about 1.46: as much
-    as the check's ±0.15, README, Limitations; five times the grains halve that.)"""
+    as the check's ±0.15, docs/limitations.md; five times the grains halve that.)"""
     from types import SimpleNamespace
 
     runs, outcomes = [], {}
